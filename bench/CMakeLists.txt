@@ -1,0 +1,7 @@
+file(GLOB _sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+foreach(src IN LISTS _sources)
+  get_filename_component(name "${src}" NAME_WE)
+  add_executable(bench_${name} "${src}")
+  target_link_libraries(bench_${name} PRIVATE mlpgr_engine benchmark::benchmark)
+  set_target_properties(bench_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bench")
+endforeach()

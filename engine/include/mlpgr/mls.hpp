@@ -1,0 +1,57 @@
+#pragma once
+/// Moving least squares (MLS) approximation, method-notes §3.3.
+///
+/// The basis is centred at the evaluation point x and scaled by the support radius h:
+/// p(xi) = [1, xi, eta, xi^2, xi*eta, eta^2] with (xi, eta) = (x_j - x) / h. Absolute coordinates
+/// would make the result drift with the distance from the origin (method-notes §3.3, "known defect").
+/// Weight: quartic spline w(q) = 1 - 6q^2 + 8q^3 - 3q^4 for q = |x_j - x| / h < 1.
+/// Shape functions: Phi_j(x) = w_j e_1^T A^{-1} p(xi_j), A = sum_j w_j p(xi_j) p(xi_j)^T.
+/// Derivatives are those of the local fit at x (the "diffuse" derivatives of the centred basis:
+/// d/dx = a_1/h, d/dy = a_2/h, Laplacian = 2(a_3 + a_5)/h^2), which reproduce quadratics exactly.
+///
+/// When A is ill-conditioned (too few or collinear neighbours) the basis falls back to linear
+/// [1, xi, eta] and then to Shepard (w_j / sum w); the basis used and the reason are reported.
+#include <span>
+#include <string_view>
+
+#include "mlpgr/geometry.hpp"
+
+namespace mlpgr {
+
+enum class MlsBasis { quadratic = 0, linear = 1, shepard = 2, none = 3 };
+
+[[nodiscard]] std::string_view to_string(MlsBasis b);
+
+/// Quartic spline weight of method-notes §3.3, w(q) for q = r / h; 0 for q >= 1.
+[[nodiscard]] inline double quartic_weight(double q) {
+  if (q >= 1.0) return 0.0;
+  const double q2 = q * q;
+  return 1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2;
+}
+
+struct MlsOptions {
+  MlsBasis highest = MlsBasis::quadratic;  ///< the richest basis tried first
+  double max_condition = 1e10;             ///< fall back when the (scaled) moment matrix's condition exceeds this
+  int min_quadratic = 8;                   ///< fewer neighbours with w > 0 than this: skip the quadratic basis
+  int min_linear = 4;                      ///< fewer than this: skip the linear basis
+};
+
+/// What an MLS evaluation produced.
+struct MlsReport {
+  MlsBasis basis = MlsBasis::none;  ///< basis actually used
+  std::string_view reason;          ///< why a fallback happened ("" when the requested basis was used)
+  double condition = 0.0;           ///< estimated condition number of the moment matrix used
+};
+
+/// Shape functions at one evaluation point x.
+///   offsets[j] = x_j - x (minimum image), for the candidate nodes j (points with |offset| >= h get 0);
+///   h         = support radius;
+///   phi[j]    = Phi_j(x)                            (size offsets.size(); required)
+///   dphi_x/dphi_y/lap_phi: d/dx, d/dy and Laplacian of Phi_j at x (empty span: not computed;
+///             otherwise size offsets.size()). With the Shepard basis the derivatives are 0.
+/// With no node inside the support, the basis is none and all outputs are 0.
+MlsReport mls_shape(std::span<const Vec2> offsets, double h, const MlsOptions& options, std::span<double> phi,
+                    std::span<double> dphi_x = {}, std::span<double> dphi_y = {},
+                    std::span<double> lap_phi = {});
+
+}  // namespace mlpgr

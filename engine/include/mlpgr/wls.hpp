@@ -1,0 +1,29 @@
+#pragma once
+/// Weighted least-squares difference stencils over a chosen subset of neighbours (so they can be
+/// one-sided at an interface or a wall). Coefficients multiply differences f_j - f_i.
+///
+/// * SFDI gradient, method-notes §3.4 (after Ma 2008, as in the public MLPG_R code):
+///     M_i grad f_i = sum_j w_ij (f_j - f_i) d_ij / r_ij^2,  M_i = sum_j w_ij d_ij d_ij^T / r_ij^2.
+///   Exact for linear f; first order for general f on disordered points.
+/// * Quadratic WLS (generalised finite differences), method-notes §8:
+///     minimise sum_j w_ij [f_j - f_i - d_ij . g - 1/2 d_ij^T H d_ij]^2   (5x5 in 2-D)
+///   gives gradient and Hessian exact for quadratics; Laplacian = tr H.
+/// Weights: the quartic spline of mls.hpp with radius h. Offsets d_ij = x_j - x_i (minimum image).
+#include <span>
+
+#include "mlpgr/geometry.hpp"
+
+namespace mlpgr {
+
+/// Gradient coefficients: grad f_i = sum_j c_j (f_j - f_i), c_j = M^{-1} w_ij d_ij / r_ij^2.
+/// Returns false (coefficients zeroed) when M is singular (fewer than two non-collinear neighbours).
+bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coeff);
+
+/// Quadratic WLS coefficients: grad f_i = sum_j g_j (f_j - f_i), lap f_i = sum_j l_j (f_j - f_i).
+/// grad or lap may be empty spans (not computed). Returns false (coefficients zeroed) when the
+/// 5x5 system is singular or its condition exceeds max_condition (fewer than 5 usable neighbours,
+/// or degenerate geometry).
+bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad, std::span<double> lap,
+                   double max_condition = 1e12);
+
+}  // namespace mlpgr

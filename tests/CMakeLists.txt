@@ -1,0 +1,16 @@
+# Each .cpp in a test folder is one GoogleTest executable; the folder name is its ctest label
+# (unit, verification, smoke, runner, postproc), so `ctest -L unit` runs one group.
+include(GoogleTest)
+foreach(label IN ITEMS unit verification smoke runner postproc)
+  file(GLOB _sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${label}/*.cpp")
+  foreach(src IN LISTS _sources)
+    get_filename_component(name "${src}" NAME_WE)
+    set(target "test_${label}_${name}")
+    add_executable(${target} "${src}")
+    target_link_libraries(${target} PRIVATE mlpgr_engine GTest::gtest_main ${MLPGR_TEST_LIBS_${label}})
+    target_compile_definitions(${target} PRIVATE
+      MLPGR_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared" MLPGR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+    set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/tests")
+    gtest_discover_tests(${target} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+  endforeach()
+endforeach()
