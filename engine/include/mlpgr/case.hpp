@@ -1,0 +1,148 @@
+#pragma once
+/// A case as the engine sees it: plain structs, no JSON (the runner turns a manifest into these).
+/// Mirrors the manifest of ../shared/spec/interfaces.md §3 (the `output` block stays in the runner).
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "mlpgr/geometry.hpp"
+#include "mlpgr/particles.hpp"
+
+namespace mlpgr {
+
+enum class BoundaryType { no_slip, slip, periodic };
+
+/// Boundary type per side of the domain box.
+struct Boundaries {
+  BoundaryType left = BoundaryType::no_slip;
+  BoundaryType right = BoundaryType::no_slip;
+  BoundaryType bottom = BoundaryType::no_slip;
+  BoundaryType top = BoundaryType::no_slip;
+};
+
+struct Fluid {
+  std::string name;
+  double density = 1.0;    ///< rho
+  double viscosity = 0.0;  ///< dynamic viscosity mu (nu = mu / rho)
+};
+
+struct BoxRegion {
+  Vec2 min, max;
+};
+struct CircleRegion {
+  Vec2 center;
+  double radius = 0;
+};
+struct EllipseRegion {
+  Vec2 center;
+  Vec2 semi_axes;
+};
+struct PolygonRegion {
+  std::vector<Vec2> points;
+};
+/// The points below (or above) y = mean + amplitude sin(2 pi x / wavelength + phase).
+struct SineLayerRegion {
+  bool below = true;
+  double mean = 0, amplitude = 0, wavelength = 1, phase = 0;
+};
+using Region = std::variant<BoxRegion, CircleRegion, EllipseRegion, PolygonRegion, SineLayerRegion>;
+
+/// True when x lies inside the region (boundary points count as inside).
+[[nodiscard]] bool contains(const Region& region, const Vec2& x);
+
+/// Taylor-Green vortex velocity field (Taylor & Green 1937), k = 2 pi / wavelength:
+/// u = U sin(k (x - x0)) cos(k (y - y0)), v = -U cos(k (x - x0)) sin(k (y - y0)); divergence-free.
+struct TaylorGreenVelocity {
+  double amplitude = 1.0;   ///< U
+  double wavelength = 1.0;  ///< 2 pi / k
+  Vec2 origin{0.0, 0.0};    ///< (x0, y0)
+};
+
+/// One painter's-order fill entry: the lattice points inside region get this fluid and velocity.
+struct FillEntry {
+  int fluid = 0;  ///< index into CaseSpec::fluids
+  Region region;
+  Vec2 velocity{0.0, 0.0};
+  std::optional<TaylorGreenVelocity> taylor_green;  ///< when set, added to velocity
+};
+
+enum class JumpCondition { high_viscosity, low_viscosity };
+enum class LinearSolverKind { bicgstab, umfpack };
+
+/// Numerical options of the method (`method.*` of the manifest), with the tested defaults of
+/// method-notes §3.7 and §12. Lengths are in units of the particle spacing dx.
+struct MethodOptions {
+  JumpCondition jump_condition = JumpCondition::high_viscosity;
+  double support_radius = 2.5;    ///< MLS support r_s / dx
+  double subdomain_radius = 0.5;  ///< MLPG_R sub-domain R_I / dx
+  int quadrature_points = 8;      ///< N_q on the sub-domain circle
+  double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
+  LinearSolverKind solver = LinearSolverKind::bicgstab;
+  double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
+  int solver_max_iterations = 2000;
+  double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
+  double interface_threshold = 0.05;  ///< normalised absolute density gradient threshold beta
+  double curvature_radius = 3.5;      ///< curvature fit radius / dx (method-notes §7)
+};
+
+struct TimeOptions {
+  double end = 1.0;
+  double cfl = 0.25;           ///< advective limit dt <= cfl dx / |u|max
+  double max_dt = 0.0;         ///< 0: none
+  double fixed_dt = 0.0;       ///< > 0: use this dt (limits are still checked and reported)
+  double viscous_factor = 0.125;  ///< dt <= viscous_factor dx^2 / nu_max
+  double gravity_factor = 0.25;   ///< dt <= gravity_factor sqrt(dx / |g|)
+  double capillary_factor = 1.0;  ///< dt <= capillary_factor sqrt(rho_mean dx^3 / (2 pi sigma))
+};
+
+struct CaseSpec {
+  std::string name;
+  Domain domain;  ///< box and periodic flags (consistent with boundaries)
+  Boundaries boundaries;
+  Vec2 gravity{0.0, 0.0};
+  std::vector<Fluid> fluids;
+  double surface_tension = 0.0;  ///< sigma
+  std::vector<FillEntry> fill;
+  double spacing = 0.0;  ///< initial lattice spacing dx
+  MethodOptions method;
+  TimeOptions time;
+};
+
+/// Largest mismatch |L - N dx| / dx accepted on an axis of length L (the lattice must fit the box).
+inline constexpr double lattice_tolerance = 1e-3;
+
+/// Number of lattice intervals N = round(L / dx) on the x and y axes. Throws InputError when the
+/// domain is empty, the spacing is not > 0, or some L / dx is not within lattice_tolerance of an integer.
+[[nodiscard]] std::array<int, 2> lattice_intervals(const CaseSpec& spec);
+
+/// The fluid lattice points of build_particles (first bullet below), row by row (y outer, x inner).
+[[nodiscard]] std::vector<Vec2> fluid_lattice(const CaseSpec& spec);
+
+/// Index of the last fill entry whose region contains x (painter's order), or -1 if none does.
+[[nodiscard]] int fill_entry_at(const CaseSpec& spec, const Vec2& x);
+
+/// Initial velocity of fill entry `entry` at x: its constant velocity plus its optional vortex field.
+[[nodiscard]] Vec2 fill_velocity(const FillEntry& entry, const Vec2& x);
+
+/// Builds the initial particles of a case (the case builder, issue 4):
+/// * fluid lattice: on a periodic axis x_i = min + (i + 1/2) dx, i < L/dx; on a walled axis the
+///   walls lie on the box sides and the fluid points are x_i = min + i dx, 0 < i < L/dx;
+/// * every fluid point gets the fluid of the last fill entry containing it (painter's order) and
+///   that entry's velocity (fill_velocity); a point no entry contains is an InputError;
+/// * wall particles on each walled side (corners included), then `dummy_layers` layers of dummy
+///   particles outside, on the same lattice; wall and dummy particles take the phase of the fill
+///   at the nearest point of the box (or, if no entry contains that point, of the nearest fluid
+///   lattice point) and zero velocity.
+/// Order: fluid points, then wall points, then dummy points, each row by row (y outer, x inner);
+/// the lattice coordinates are min + L i / N (walled) and min + L (2 i + 1) / (2 N) (periodic),
+/// so walls lie exactly on the box sides.
+/// Throws InputError on an inconsistent spec (spacing not > 0, L/dx not close to an integer, ...).
+ParticleSet build_particles(const CaseSpec& spec, int dummy_layers);
+
+/// Number of dummy layers a support radius (in dx) needs: ceil(support_radius).
+[[nodiscard]] int dummy_layers_for(const MethodOptions& method);
+
+}  // namespace mlpgr

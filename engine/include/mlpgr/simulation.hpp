@@ -1,0 +1,65 @@
+#pragma once
+/// The time stepper: the projection method of seed Eqs. (3)-(6) with the MLPG_R pressure equation,
+/// driven one step at a time by the runner (or a test). Constructed from plain structs; reads and
+/// writes only its State (plus geometry derived once from the fixed wall particles).
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "mlpgr/boundaries.hpp"
+#include "mlpgr/case.hpp"
+#include "mlpgr/linear_solver.hpp"
+#include "mlpgr/mls.hpp"
+#include "mlpgr/state.hpp"
+#include "mlpgr/time_step.hpp"
+
+namespace mlpgr {
+
+/// Wall-clock seconds spent in each part of the last step.
+struct StepTimings {
+  double neighbours = 0, interface = 0, viscous = 0, assembly = 0, solve = 0, correction = 0, total = 0;
+};
+
+struct StepReport {
+  TimeStepLimits dt;
+  SolveReport solve;
+  StepTimings timings;
+  std::int64_t unknowns = 0;
+  std::int64_t rows_with_fallback = 0;  ///< PPE rows whose MLS fell back from the quadratic basis
+};
+
+struct Diagnostics {
+  double max_speed = 0;       ///< largest particle speed (all particles)
+  double kinetic_energy = 0;  ///< sum over fluid particles of rho |u|^2 / 2 * dx^2
+  std::vector<std::int64_t> particles_per_fluid;
+  std::vector<double> area_per_fluid;  ///< count * dx^2
+  std::int64_t interface_particles = 0;
+};
+
+class Simulation {
+ public:
+  /// Takes the case and a state (from initial_state or a checkpoint). Throws InputError when they
+  /// do not fit together.
+  Simulation(CaseSpec spec, State state);
+
+  /// The state at t = 0 for a case: built particles, zero pressures and accelerations.
+  static State initial_state(const CaseSpec& spec);
+
+  /// Advances one step of at most max_dt (the runner passes the time left to the end).
+  /// Throws NumericalError (naming step and time) on a failed solve, NaN/Inf, or a particle that
+  /// left the domain; the state is then not advanced.
+  const StepReport& step(double max_dt = std::numeric_limits<double>::infinity());
+
+  [[nodiscard]] const State& state() const { return state_; }
+  [[nodiscard]] const CaseSpec& spec() const { return spec_; }
+  [[nodiscard]] const StepReport& last_report() const { return report_; }
+  [[nodiscard]] Diagnostics diagnostics() const;
+
+ private:
+  CaseSpec spec_;
+  State state_;
+  WallGeometry walls_;
+  StepReport report_;
+};
+
+}  // namespace mlpgr
