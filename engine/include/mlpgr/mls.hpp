@@ -22,25 +22,31 @@ enum class MlsBasis { quadratic = 0, linear = 1, shepard = 2, none = 3 };
 
 [[nodiscard]] std::string_view to_string(MlsBasis b);
 
-/// Quartic spline weight of method-notes §3.3, w(q) for q = r / h; 0 for q >= 1.
+/// Quartic spline weight of method-notes §3.3, w(q) = 1 - 6q^2 + 8q^3 - 3q^4 for q = r / h; 0 for q >= 1.
+/// Evaluated in the factored form (1 - q)^3 (1 + 3q), the same polynomial, which stays > 0 for q < 1
+/// instead of rounding to 0 or below just inside the support.
 [[nodiscard]] inline double quartic_weight(double q) {
   if (q >= 1.0) return 0.0;
-  const double q2 = q * q;
-  return 1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2;
+  const double s = 1.0 - q;
+  return s * s * s * (1.0 + 3.0 * q);
 }
 
 struct MlsOptions {
   MlsBasis highest = MlsBasis::quadratic;  ///< the richest basis tried first
-  double max_condition = 1e10;             ///< fall back when the (scaled) moment matrix's condition exceeds this
-  int min_quadratic = 8;                   ///< fewer neighbours with w > 0 than this: skip the quadratic basis
-  int min_linear = 4;                      ///< fewer than this: skip the linear basis
+  double max_condition = 1e10;  ///< fall back when the scaled moment matrix's condition exceeds this
+  int min_quadratic = 8;        ///< fewer neighbours with w > 0 than this: skip the quadratic basis
+  int min_linear = 4;           ///< fewer than this: skip the linear basis
 };
 
 /// What an MLS evaluation produced.
 struct MlsReport {
   MlsBasis basis = MlsBasis::none;  ///< basis actually used
-  std::string_view reason;          ///< why a fallback happened ("" when the requested basis was used)
-  double condition = 0.0;           ///< estimated condition number of the moment matrix used
+  std::string_view reason;          ///< why a fallback happened ("" when the requested basis was used);
+                                    ///< a static string naming every richer basis rejected and why
+  /// Condition number of the moment matrix used, after symmetric diagonal (Jacobi) scaling
+  /// B = D^{-1/2} A D^{-1/2}, D = diag(A): the 1-norm condition ||B||_1 ||B^{-1}||_1 (within a factor of the
+  /// basis size of lambda_max / lambda_min of the SPD B). 1 for Shepard, 0 for none.
+  double condition = 0.0;
 };
 
 /// Shape functions at one evaluation point x.
@@ -50,6 +56,22 @@ struct MlsReport {
 ///   dphi_x/dphi_y/lap_phi: d/dx, d/dy and Laplacian of Phi_j at x (empty span: not computed;
 ///             otherwise size offsets.size()). With the Shepard basis the derivatives are 0.
 /// With no node inside the support, the basis is none and all outputs are 0.
+/// Fallback order: quadratic (needs >= min_quadratic nodes with w > 0 and condition <= max_condition),
+/// then linear (>= min_linear nodes, same condition test), then Shepard (>= 1 node).
+/// Throws InputError when h is not a positive finite number, a span has the wrong size, or
+/// options.highest is none. Allocates nothing.
+namespace detail {
+
+/// Inverse of a small symmetric positive definite matrix (M = 3, 5, 6: the MLS and WLS normal matrices)
+/// through the Cholesky factorisation of its Jacobi-scaled form B = D^{-1/2} A D^{-1/2}. Returns false,
+/// leaving inv and condition untouched, when A is not numerically SPD or cond_1(B) > max_condition; otherwise
+/// condition = cond_1(B). No allocation.
+template <int M>
+bool invert_spd(const Eigen::Matrix<double, M, M>& a, double max_condition, Eigen::Matrix<double, M, M>& inv,
+                double& condition);
+
+}  // namespace detail
+
 MlsReport mls_shape(std::span<const Vec2> offsets, double h, const MlsOptions& options, std::span<double> phi,
                     std::span<double> dphi_x = {}, std::span<double> dphi_y = {},
                     std::span<double> lap_phi = {});

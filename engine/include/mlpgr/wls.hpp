@@ -8,7 +8,10 @@
 /// * Quadratic WLS (generalised finite differences), method-notes §8:
 ///     minimise sum_j w_ij [f_j - f_i - d_ij . g - 1/2 d_ij^T H d_ij]^2   (5x5 in 2-D)
 ///   gives gradient and Hessian exact for quadratics; Laplacian = tr H.
-/// Weights: the quartic spline of mls.hpp with radius h. Offsets d_ij = x_j - x_i (minimum image).
+/// Weights: the quartic spline of mls.hpp with radius h. Offsets d_ij = x_j - x_i (minimum image);
+/// the particle i itself is not in the list. Conditions are those of the Jacobi-scaled normal matrix
+/// (2x2: ratio of its eigenvalues; 5x5: its 1-norm condition, as for MLS in mls.hpp). Both throw InputError
+/// for a non-positive h or mis-sized spans, and allocate nothing.
 #include <span>
 
 #include "mlpgr/geometry.hpp"
@@ -16,13 +19,15 @@
 namespace mlpgr {
 
 /// Gradient coefficients: grad f_i = sum_j c_j (f_j - f_i), c_j = M^{-1} w_ij d_ij / r_ij^2.
-/// Returns false (coefficients zeroed) when M is singular (fewer than two non-collinear neighbours).
-bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coeff);
+/// Neighbours with |d_ij| >= h or d_ij = 0 get c_j = 0. Returns false (coefficients zeroed) when M is
+/// singular (fewer than two non-collinear neighbours), i.e. its condition exceeds max_condition.
+bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coeff,
+                   double max_condition = 1e12);
 
 /// Quadratic WLS coefficients: grad f_i = sum_j g_j (f_j - f_i), lap f_i = sum_j l_j (f_j - f_i).
 /// grad or lap may be empty spans (not computed). Returns false (coefficients zeroed) when the
 /// 5x5 system is singular or its condition exceeds max_condition (fewer than 5 usable neighbours,
-/// or degenerate geometry).
+/// or degenerate geometry, e.g. collinear). Unknowns are scaled by h (h g, h^2 H) so the system is O(1).
 bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad, std::span<double> lap,
                    double max_condition = 1e12);
 

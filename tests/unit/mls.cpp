@@ -1,0 +1,433 @@
+// MLS approximation (method-notes §3.3): polynomial reproduction of the centred quadratic basis with its
+// diffuse derivatives, translation invariance, partition of unity, and the linear / Shepard / none fallbacks.
+#include "mlpgr/mls.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "mlpgr/errors.hpp"
+
+namespace mlpgr {
+namespace {
+
+/// f = c0 + c1 x + c2 y + c3 x^2 + c4 xy + c5 y^2, with its gradient and Laplacian.
+struct Quadratic {
+  double c[6];
+  [[nodiscard]] double value(const Vec2& p) const {
+    const double x = p.x(), y = p.y();
+    return c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * x * y + c[5] * y * y;
+  }
+  [[nodiscard]] Vec2 gradient(const Vec2& p) const {
+    return {c[1] + 2.0 * c[3] * p.x() + c[4] * p.y(), c[2] + c[4] * p.x() + 2.0 * c[5] * p.y()};
+  }
+  [[nodiscard]] double laplacian() const { return 2.0 * (c[3] + c[5]); }
+};
+
+const Quadratic kQuadratics[] = {
+    {{1.3, -0.7, 2.1, 0.9, -1.7, 0.4}},
+    {{-2.0, 0.3, -1.1, -0.6, 0.8, 1.9}},
+    {{0.1, 4.0, 0.5, 2.5, 0.0, -3.2}},
+};
+
+/// n x n square lattice of spacing dx from origin, each node moved by a uniform random +-15 % of dx per axis.
+std::vector<Vec2> jittered_lattice(int n, double dx, const Vec2& origin, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-0.15 * dx, 0.15 * dx);
+  std::vector<Vec2> nodes;
+  nodes.reserve(static_cast<std::size_t>(n) * n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const double jx = jitter(rng);
+      const double jy = jitter(rng);
+      nodes.push_back(origin + Vec2(i * dx + jx, j * dx + jy));
+    }
+  }
+  return nodes;
+}
+
+/// Candidate list for x: every node within 1.5 h (so some candidates lie outside the support and must get 0).
+void candidates(const std::vector<Vec2>& nodes, const Vec2& x, double h, std::vector<int>& index,
+                std::vector<Vec2>& offsets) {
+  index.clear();
+  offsets.clear();
+  for (std::size_t j = 0; j < nodes.size(); ++j) {
+    const Vec2 d = nodes[j] - x;
+    if (d.norm() < 1.5 * h) {
+      index.push_back(static_cast<int>(j));
+      offsets.push_back(d);
+    }
+  }
+}
+
+/// Max-norm errors over a set of evaluation points, each divided by the max norm of the exact quantity.
+struct Errors {
+  double value = 0, value_scale = 0, grad = 0, grad_scale = 0, lap = 0, lap_scale = 0;
+  double lap_vs_terms = 0;  ///< max of |lap error| / sum_j |lap Phi_j f_j|, the size of what is summed
+  double max_condition = 0;
+  void add(double fv, double ev, const Vec2& fg, const Vec2& eg, double fl, double el, double lap_terms) {
+    lap_vs_terms = std::max(lap_vs_terms, std::abs(fl - el) / lap_terms);
+    value = std::max(value, std::abs(fv - ev));
+    value_scale = std::max(value_scale, std::abs(ev));
+    grad = std::max(grad, (fg - eg).norm());
+    grad_scale = std::max(grad_scale, eg.norm());
+    lap = std::max(lap, std::abs(fl - el));
+    lap_scale = std::max(lap_scale, std::abs(el));
+  }
+  [[nodiscard]] double rel_value() const { return value / value_scale; }
+  [[nodiscard]] double rel_grad() const { return grad / grad_scale; }
+  [[nodiscard]] double rel_lap() const { return lap / lap_scale; }
+};
+
+/// Evaluation points: n_random uniform points in [lo, hi]^2 plus every node inside that square.
+std::vector<Vec2> evaluation_points(const std::vector<Vec2>& nodes, const Vec2& lo, const Vec2& hi,
+                                    int n_random, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y());
+  std::vector<Vec2> pts;
+  for (int k = 0; k < n_random; ++k) pts.emplace_back(ux(rng), uy(rng));
+  for (const Vec2& p : nodes) {
+    if (p.x() >= lo.x() && p.x() <= hi.x() && p.y() >= lo.y() && p.y() <= hi.y()) pts.push_back(p);
+  }
+  return pts;
+}
+
+/// Reproduction errors of the quadratic q (in coordinates relative to shift) at pts.
+Errors reproduction_errors(const std::vector<Vec2>& nodes, const std::vector<Vec2>& pts, double h,
+                           const Quadratic& q, const Vec2& shift, MlsBasis expected_basis,
+                           const MlsOptions& options = {}) {
+  Errors e;
+  std::vector<int> index;
+  std::vector<Vec2> offsets;
+  std::vector<double> phi, dx, dy, lap;
+  for (const Vec2& x : pts) {
+    candidates(nodes, x, h, index, offsets);
+    const std::size_t n = offsets.size();
+    phi.assign(n, -1.0);
+    dx.assign(n, -1.0);
+    dy.assign(n, -1.0);
+    lap.assign(n, -1.0);
+    const MlsReport r = mls_shape(offsets, h, options, phi, dx, dy, lap);
+    EXPECT_EQ(r.basis, expected_basis) << "at (" << x.x() << ", " << x.y() << "): " << r.reason;
+    e.max_condition = std::max(e.max_condition, r.condition);
+    double fv = 0, fl = 0, lap_terms = 0;
+    Vec2 fg = Vec2::Zero();
+    for (std::size_t j = 0; j < n; ++j) {
+      if (offsets[j].norm() >= h) {
+        EXPECT_EQ(phi[j], 0.0);
+        EXPECT_EQ(dx[j], 0.0);
+        EXPECT_EQ(lap[j], 0.0);
+      }
+      const double f = q.value(nodes[index[j]] - shift);
+      fv += phi[j] * f;
+      fg += Vec2(dx[j], dy[j]) * f;
+      fl += lap[j] * f;
+      lap_terms += std::abs(lap[j] * f);
+    }
+    e.add(fv, q.value(x - shift), fg, q.gradient(x - shift), fl, q.laplacian(), lap_terms);
+  }
+  return e;
+}
+
+constexpr double kDx = 0.05;
+constexpr double kSupport = 2.5 * kDx;  // r_s = 2.5 dx, method-notes §3.3
+constexpr int kLattice = 20;
+
+// 1e-10 relative: acceptance of "MLS reproduction", ../shared/spec/validation.md (engine table).
+TEST(MlsReproduction, QuadraticBasisReproducesQuadraticsWithGradientAndLaplacianOnJitteredLattice) {
+  const auto nodes = jittered_lattice(kLattice, kDx, Vec2::Zero(), 11);
+  // Interior square: every point there has its full support disc covered by the lattice.
+  const auto pts =
+      evaluation_points(nodes, Vec2::Constant(3 * kDx), Vec2::Constant((kLattice - 4) * kDx), 300, 5);
+  for (const Quadratic& q : kQuadratics) {
+    const Errors e = reproduction_errors(nodes, pts, kSupport, q, Vec2::Zero(), MlsBasis::quadratic);
+    std::printf(
+        "origin lattice: rel. errors value %.2e gradient %.2e Laplacian %.2e (%zu points, max cond %.1f)\n",
+        e.rel_value(), e.rel_grad(), e.rel_lap(), pts.size(), e.max_condition);
+    EXPECT_LT(e.rel_value(), 1e-10);
+    EXPECT_LT(e.rel_grad(), 1e-10);
+    EXPECT_LT(e.rel_lap(), 1e-10);
+  }
+}
+
+// Reproduction holds for any unisolvent stencil, so also near the lattice edge where the support is one-sided
+// (a wall or free surface); points whose stencil is too thin must fall back instead of being wrong.
+TEST(MlsReproduction, QuadraticReproductionHoldsOnTruncatedSupportNearTheEdge) {
+  const auto nodes = jittered_lattice(kLattice, kDx, Vec2::Zero(), 12);
+  std::vector<Vec2> pts;
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> along(2 * kDx, (kLattice - 3) * kDx), across(0.0, kDx);
+  for (int k = 0; k < 200; ++k) pts.emplace_back(along(rng), across(rng));  // strip along the bottom edge
+  const Errors e =
+      reproduction_errors(nodes, pts, kSupport, kQuadratics[0], Vec2::Zero(), MlsBasis::quadratic);
+  std::printf("edge strip: rel. errors value %.2e gradient %.2e Laplacian %.2e\n", e.rel_value(),
+              e.rel_grad(), e.rel_lap());
+  EXPECT_LT(e.rel_value(), 1e-10);  // 1e-10: validation.md engine table, as above
+  EXPECT_LT(e.rel_grad(), 1e-10);
+  EXPECT_LT(e.rel_lap(), 1e-10);
+}
+
+// The defect of method-notes §3.3 (absolute-coordinate basis, ~1e-4 error at (500, 500)) must be absent: the
+// same lattice moved to x, y ~ 500 gives the same shape functions up to the rounding of the offsets, and
+// reproduces quadratics centred there to the same 1e-10.
+TEST(MlsReproduction, TranslationInvariantFarFromOrigin) {
+  const Vec2 far(500.0, 500.0);
+  const auto near_nodes = jittered_lattice(kLattice, kDx, Vec2::Zero(), 13);
+  std::vector<Vec2> far_nodes;
+  for (const Vec2& p : near_nodes) far_nodes.push_back(p + far);
+  const auto near_pts =
+      evaluation_points(near_nodes, Vec2::Constant(3 * kDx), Vec2::Constant((kLattice - 4) * kDx), 200, 6);
+  std::vector<Vec2> far_pts;
+  for (const Vec2& p : near_pts) far_pts.push_back(p + far);
+
+  for (const Quadratic& q : kQuadratics) {
+    // q in coordinates relative to (500, 500): O(1) values, the test of the basis alone.
+    const Errors e = reproduction_errors(far_nodes, far_pts, kSupport, q, far, MlsBasis::quadratic);
+    std::printf(
+        "lattice at (500,500), centred polynomial: rel. errors value %.2e gradient %.2e Laplacian %.2e\n",
+        e.rel_value(), e.rel_grad(), e.rel_lap());
+    EXPECT_LT(e.rel_value(), 1e-10);  // 1e-10: validation.md engine table
+    EXPECT_LT(e.rel_grad(), 1e-10);
+    EXPECT_LT(e.rel_lap(), 1e-10);
+    // q in absolute coordinates: values ~1e5 there. Value and gradient keep 1e-10; the Laplacian, an O(1)
+    // difference of nodal data of size 1e5 with coefficients ~1/h^2, carries the rounding eps sum_j |lap
+    // Phi_j f_j| whatever the basis, so its 1e-10 is taken relative to that sum rather than to its own O(1)
+    // size.
+    const Errors a = reproduction_errors(far_nodes, far_pts, kSupport, q, Vec2::Zero(), MlsBasis::quadratic);
+    std::printf(
+        "lattice at (500,500), absolute polynomial: rel. errors value %.2e gradient %.2e Laplacian %.2e"
+        " (%.2e of sum |lap Phi_j f_j|)\n",
+        a.rel_value(), a.rel_grad(), a.rel_lap(), a.lap_vs_terms);
+    EXPECT_LT(a.rel_value(), 1e-10);
+    EXPECT_LT(a.rel_grad(), 1e-10);
+    EXPECT_LT(a.lap_vs_terms, 1e-10);
+  }
+
+  std::vector<int> index;
+  std::vector<Vec2> off_near, off_far;
+  double max_diff = 0;
+  for (std::size_t k = 0; k < near_pts.size(); ++k) {
+    candidates(near_nodes, near_pts[k], kSupport, index, off_near);
+    candidates(far_nodes, far_pts[k], kSupport, index, off_far);
+    ASSERT_EQ(off_near.size(), off_far.size());
+    std::vector<double> pn(off_near.size()), pf(off_far.size()), dn(off_near.size()), df(off_far.size());
+    mls_shape(off_near, kSupport, {}, pn, dn);
+    mls_shape(off_far, kSupport, {}, pf, df);
+    for (std::size_t j = 0; j < pn.size(); ++j) {
+      max_diff = std::max({max_diff, std::abs(pn[j] - pf[j]), std::abs(dn[j] - df[j]) * kSupport});
+    }
+  }
+  std::printf("shape functions near vs far: max |dPhi| %.2e\n", max_diff);
+  // Offsets at 500 carry 500 eps ~ 1e-13 absolute, i.e. 1e-12 of h; amplified by the (small) condition: 1e-9.
+  EXPECT_LT(max_diff, 1e-9);
+}
+
+// Constant reproduction: sum Phi = 1 and the derivatives of the constant vanish, in every basis used.
+TEST(MlsPartitionOfUnity, HoldsInsideAndNearTheCorner) {
+  const auto nodes = jittered_lattice(kLattice, kDx, Vec2::Zero(), 14);
+  const auto pts = evaluation_points(nodes, Vec2::Zero(), Vec2::Constant((kLattice - 1) * kDx), 400, 7);
+  std::vector<int> index;
+  std::vector<Vec2> offsets;
+  double worst = 0;
+  int fallbacks = 0;
+  for (const Vec2& x : pts) {
+    candidates(nodes, x, kSupport, index, offsets);
+    std::vector<double> phi(offsets.size()), dx(offsets.size()), dy(offsets.size()), lap(offsets.size());
+    const MlsReport r = mls_shape(offsets, kSupport, {}, phi, dx, dy, lap);
+    ASSERT_NE(r.basis, MlsBasis::none);
+    if (r.basis != MlsBasis::quadratic) ++fallbacks;
+    double s = 0, sx = 0, sy = 0, sl = 0;
+    for (std::size_t j = 0; j < phi.size(); ++j) {
+      s += phi[j];
+      sx += dx[j];
+      sy += dy[j];
+      sl += lap[j];
+    }
+    worst = std::max({worst, std::abs(s - 1.0), std::abs(sx) * kSupport, std::abs(sy) * kSupport,
+                      std::abs(sl) * kSupport * kSupport});
+  }
+  std::printf("partition of unity: max deviation %.2e over %zu points (%d fell back from quadratic)\n", worst,
+              pts.size(), fallbacks);
+  EXPECT_LT(worst, 1e-12);  // rounding of an O(1) sum of ~20 O(1) terms
+}
+
+/// Offsets of a jittered ring of k points at radius ~0.5 h, scattered in angle (generic positions).
+std::vector<Vec2> scattered(int k, double h, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Vec2> d;
+  for (int i = 0; i < k; ++i) {
+    const double a = 2.0 * M_PI * (i + 0.8 * u(rng)) / k;
+    const double r = h * (0.3 + 0.5 * u(rng));
+    d.emplace_back(r * std::cos(a), r * std::sin(a));
+  }
+  return d;
+}
+
+double apply(const std::vector<double>& c, const std::vector<Vec2>& offsets, const Vec2& x,
+             double (*f)(const Vec2&)) {
+  double s = 0;
+  for (std::size_t j = 0; j < c.size(); ++j) s += c[j] * f(x + offsets[j]);
+  return s;
+}
+
+double linear_f(const Vec2& p) { return 0.7 - 1.9 * p.x() + 0.45 * p.y(); }
+double quadratic_f(const Vec2& p) { return kQuadratics[0].value(p); }
+
+// 1e-12: linear reproduction is exact up to the rounding of O(1) sums over a few well-conditioned terms.
+TEST(MlsLinearBasis, ReproducesLinearsButNotQuadratics) {
+  const double h = 0.3;
+  const Vec2 x(0.2, -0.4);
+  const auto offsets = scattered(12, h, 3);
+  std::vector<double> phi(12), dx(12), dy(12), lap(12);
+  MlsOptions opt;
+  opt.highest = MlsBasis::linear;
+  const MlsReport r = mls_shape(offsets, h, opt, phi, dx, dy, lap);
+  EXPECT_EQ(r.basis, MlsBasis::linear);
+  EXPECT_TRUE(r.reason.empty());
+  EXPECT_NEAR(apply(phi, offsets, x, linear_f), linear_f(x), 1e-12);
+  EXPECT_NEAR(apply(dx, offsets, x, linear_f), -1.9, 1e-12);
+  EXPECT_NEAR(apply(dy, offsets, x, linear_f), 0.45, 1e-12);
+  for (double l : lap) EXPECT_EQ(l, 0.0);
+  // The same stencil does not reproduce a quadratic with the linear basis: the check above can fail.
+  EXPECT_GT(std::abs(apply(phi, offsets, x, quadratic_f) - quadratic_f(x)), 1e-4);
+}
+
+TEST(MlsFallback, FiveNeighboursFallBackToLinearAndSayWhy) {
+  const double h = 0.3;
+  const Vec2 x(1.0, 2.0);
+  const auto offsets = scattered(5, h, 4);
+  std::vector<double> phi(5), dx(5), dy(5), lap(5);
+  const MlsReport r = mls_shape(offsets, h, {}, phi, dx, dy, lap);
+  EXPECT_EQ(r.basis, MlsBasis::linear);
+  EXPECT_EQ(r.reason, "quadratic: fewer nodes than min_quadratic");
+  EXPECT_GT(r.condition, 1.0);
+  EXPECT_NEAR(apply(phi, offsets, x, linear_f), linear_f(x), 1e-12);  // 1e-12: as above
+  EXPECT_NEAR(apply(dx, offsets, x, linear_f), -1.9, 1e-12);
+  EXPECT_NEAR(apply(dy, offsets, x, linear_f), 0.45, 1e-12);
+}
+
+// Nodes on a circle about x: xi^2 + eta^2 is constant, so the quadratic moment matrix is singular, the linear
+// one is not.
+TEST(MlsFallback, NodesOnACircleMakeTheQuadraticMatrixSingular) {
+  const double h = 0.3;
+  std::vector<Vec2> offsets;
+  for (int k = 0; k < 10; ++k)
+    offsets.emplace_back(0.5 * h * std::cos(0.6 * k + 0.1), 0.5 * h * std::sin(0.6 * k + 0.1));
+  std::vector<double> phi(10), dx(10);
+  const MlsReport r = mls_shape(offsets, h, {}, phi, dx);
+  EXPECT_EQ(r.basis, MlsBasis::linear);
+  EXPECT_EQ(r.reason, "quadratic: moment matrix ill-conditioned");
+  const Vec2 x(0.0, 0.0);
+  EXPECT_NEAR(apply(phi, offsets, x, linear_f), linear_f(x), 1e-12);  // 1e-12: as above
+  EXPECT_NEAR(apply(dx, offsets, x, linear_f), -1.9, 1e-12);
+}
+
+// Collinear nodes: both moment matrices are singular, so Shepard is used and both rejections are named.
+TEST(MlsFallback, CollinearNodesFallBackToShepard) {
+  const double h = 0.3;
+  std::vector<Vec2> offsets;
+  for (int k = 0; k < 9; ++k)
+    offsets.emplace_back(-0.1 + 0.025 * k, 0.05 + 0.0125 * k);  // y = 0.05 + (x+0.1)/2
+  std::vector<double> phi(9), dx(9), dy(9), lap(9);
+  const MlsReport r = mls_shape(offsets, h, {}, phi, dx, dy, lap);
+  EXPECT_EQ(r.basis, MlsBasis::shepard);
+  EXPECT_EQ(r.reason, "quadratic: moment matrix ill-conditioned; linear: moment matrix ill-conditioned");
+  double s = 0;
+  for (std::size_t j = 0; j < 9; ++j) {
+    s += phi[j];
+    EXPECT_GT(phi[j], 0.0);
+    EXPECT_EQ(dx[j], 0.0);
+    EXPECT_EQ(dy[j], 0.0);
+    EXPECT_EQ(lap[j], 0.0);
+  }
+  EXPECT_NEAR(s, 1.0, 1e-14);
+}
+
+// The condition limit is an option: a limit below the condition of a good quadratic stencil forces the
+// fallback.
+TEST(MlsFallback, MaxConditionOptionIsHonoured) {
+  const double h = 0.3;
+  const auto offsets = scattered(16, h, 9);
+  std::vector<double> phi(16);
+  const MlsReport good = mls_shape(offsets, h, {}, phi);
+  ASSERT_EQ(good.basis, MlsBasis::quadratic);
+  MlsOptions strict;
+  strict.max_condition = 0.5 * good.condition;
+  const MlsReport r = mls_shape(offsets, h, strict, phi);
+  EXPECT_NE(r.basis, MlsBasis::quadratic);
+  EXPECT_EQ(r.reason.substr(0, 40), "quadratic: moment matrix ill-conditioned");
+  EXPECT_LE(r.condition, strict.max_condition);
+}
+
+TEST(MlsFallback, ShepardWithOneAndTwoNeighbours) {
+  const double h = 1.0;
+  {
+    const std::vector<Vec2> offsets{{0.3, 0.4}, {2.0, 0.0}};  // the second is outside the support
+    std::vector<double> phi(2), dx(2);
+    const MlsReport r = mls_shape(offsets, h, {}, phi, dx);
+    EXPECT_EQ(r.basis, MlsBasis::shepard);
+    EXPECT_EQ(r.reason, "quadratic: fewer nodes than min_quadratic; linear: fewer nodes than min_linear");
+    EXPECT_DOUBLE_EQ(phi[0], 1.0);
+    EXPECT_EQ(phi[1], 0.0);
+    EXPECT_EQ(dx[0], 0.0);
+  }
+  {
+    const std::vector<Vec2> offsets{{0.5, 0.0}, {0.0, -0.25}};
+    std::vector<double> phi(2);
+    const MlsReport r = mls_shape(offsets, h, {}, phi);
+    EXPECT_EQ(r.basis, MlsBasis::shepard);
+    // w(q) = 1 - 6q^2 + 8q^3 - 3q^4, method-notes §3.3: w(0.5) = 0.3125, w(0.25) = 0.72656250.
+    const double w0 = 1 - 6 * 0.25 + 8 * 0.125 - 3 * 0.0625,
+                 w1 = 1 - 6 * 0.0625 + 8 * 0.015625 - 3 * 0.00390625;
+    EXPECT_DOUBLE_EQ(phi[0], w0 / (w0 + w1));
+    EXPECT_DOUBLE_EQ(phi[1], w1 / (w0 + w1));
+  }
+}
+
+TEST(MlsFallback, NoNodeInsideTheSupportGivesNone) {
+  const std::vector<Vec2> outside{{1.0, 0.0}, {0.0, -1.5}, {3.0, 3.0}};
+  std::vector<double> phi(3, 7.0), dx(3, 7.0), dy(3, 7.0), lap(3, 7.0);
+  const MlsReport r = mls_shape(outside, 1.0, {}, phi, dx, dy, lap);
+  EXPECT_EQ(r.basis, MlsBasis::none);
+  EXPECT_FALSE(r.reason.empty());
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_EQ(phi[j], 0.0);
+    EXPECT_EQ(dx[j], 0.0);
+    EXPECT_EQ(dy[j], 0.0);
+    EXPECT_EQ(lap[j], 0.0);
+  }
+  const MlsReport e = mls_shape({}, 1.0, {}, {});
+  EXPECT_EQ(e.basis, MlsBasis::none);
+  EXPECT_EQ(to_string(e.basis), "none");
+}
+
+TEST(MlsWeight, QuarticSplineValues) {
+  // w(q) = 1 - 6q^2 + 8q^3 - 3q^4 (method-notes §3.3): w(0) = 1, w(1) = 0, w'(1) = 0, positive inside.
+  EXPECT_EQ(quartic_weight(0.0), 1.0);
+  EXPECT_EQ(quartic_weight(1.0), 0.0);
+  EXPECT_EQ(quartic_weight(1.5), 0.0);
+  for (double q : {0.1, 0.37, 0.5, 0.8, 0.99, 1.0 - 1e-9}) {
+    EXPECT_NEAR(quartic_weight(q), 1 - 6 * q * q + 8 * q * q * q - 3 * q * q * q * q, 1e-15);
+    EXPECT_GT(quartic_weight(q), 0.0);
+  }
+}
+
+TEST(MlsInput, BadArgumentsThrowInputError) {
+  const std::vector<Vec2> offsets{{0.1, 0.0}, {0.0, 0.1}};
+  std::vector<double> phi(2), short_span(1);
+  EXPECT_THROW(mls_shape(offsets, 0.0, {}, phi), InputError);
+  EXPECT_THROW(mls_shape(offsets, std::nan(""), {}, phi), InputError);
+  EXPECT_THROW(mls_shape(offsets, 1.0, {}, short_span), InputError);
+  EXPECT_THROW(mls_shape(offsets, 1.0, {}, phi, short_span), InputError);
+  MlsOptions none;
+  none.highest = MlsBasis::none;
+  EXPECT_THROW(mls_shape(offsets, 1.0, none, phi), InputError);
+}
+
+}  // namespace
+}  // namespace mlpgr
