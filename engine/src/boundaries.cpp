@@ -61,8 +61,8 @@ WallGeometry classify_walls(const ParticleSet& particles, const Domain& domain, 
         best_id = w;
       }
     }
-    if (best_id < 0 || best > 16.0 * spacing * spacing + tol) {
-      throw InputError("dummy particle " + std::to_string(particles.id[i]) + " has no wall particle within 4 spacings");
+    if (best_id < 0 || best > 25.0 * spacing * spacing + tol) {
+      throw InputError("dummy particle " + std::to_string(particles.id[i]) + " has no wall particle within 5 spacings");
     }
     walls.anchor[i] = best_id;
   }

@@ -1,5 +1,6 @@
 #include "mlpgr/particles.hpp"
 
+#include <algorithm>
 #include <string>
 
 #include "mlpgr/errors.hpp"
@@ -17,9 +18,15 @@ void permute(std::vector<T>& field, std::span<const std::size_t> order) {
 
 }  // namespace
 
+std::int64_t ParticleSet::next_id() const {
+  // After a reorder the last slot need not hold the largest id, so scan.
+  std::int64_t largest = -1;
+  for (std::int64_t v : id) largest = std::max(largest, v);
+  return largest + 1;
+}
+
 std::size_t ParticleSet::add(const Vec2& x, const Vec2& u, std::uint8_t phase_index, Kind particle_kind) {
-  const std::int64_t next_id = id.empty() ? 0 : id.back() + 1;
-  id.push_back(next_id);
+  id.push_back(next_id());
   position.push_back(x);
   velocity.push_back(u);
   pressure.push_back(0.0);
@@ -32,9 +39,9 @@ std::size_t ParticleSet::add(const Vec2& x, const Vec2& u, std::uint8_t phase_in
 
 void ParticleSet::resize(std::size_t n) {
   const std::size_t old = id.size();
-  std::int64_t next_id = old == 0 ? 0 : id.back() + 1;
+  std::int64_t next = next_id();
   id.resize(n);
-  for (std::size_t i = old; i < n; ++i) id[i] = next_id++;
+  for (std::size_t i = old; i < n; ++i) id[i] = next++;
   position.resize(n, Vec2::Zero());
   velocity.resize(n, Vec2::Zero());
   pressure.resize(n, 0.0);

@@ -27,6 +27,7 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
                    std::span<const std::int32_t> nodes, const MlpgrGeometry& geometry, MlpgrScratch& scratch,
                    std::span<double> lhs, std::span<double> centre, std::span<Vec2> flux) {
   const std::size_t m = nodes.size();
+  const std::int32_t row_node = nodes.empty() ? -1 : nodes[0];
   const int nq = geometry.quadrature_points;
   scratch.phi.resize(m);
   std::fill(lhs.begin(), lhs.end(), 0.0);
@@ -48,7 +49,11 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   const MlsBasis b = mls_at(x_row, positions, domain, nodes, geometry.support, geometry.mls, scratch, scratch.phi);
   worst = std::max(worst, b);
   for (std::size_t k = 0; k < m; ++k) {
-    lhs[k] -= scratch.phi[k];
+    if (geometry.centre == CentreTerm::mls) {
+      lhs[k] -= scratch.phi[k];
+    } else if (nodes[k] == row_node) {
+      lhs[k] -= 1.0;
+    }
     if (!centre.empty()) centre[k] = scratch.phi[k];
   }
   return worst;

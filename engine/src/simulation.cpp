@@ -9,6 +9,7 @@
 #include "mlpgr/errors.hpp"
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/pressure_equation.hpp"
+#include "mlpgr/shifting.hpp"
 #include "mlpgr/viscous.hpp"
 #include "mlpgr/wls.hpp"
 
@@ -141,10 +142,18 @@ const StepReport& Simulation::step(double max_dt) {
       particle_of.push_back(i);
     }
   }
-  const std::int64_t nu = static_cast<std::int64_t>(particle_of.size());
+  const std::int64_t np = static_cast<std::int64_t>(particle_of.size());
+  // With only Neumann and periodic conditions the operator has the constants as null space (its
+  // rows sum to zero), and the discrete right side is compatible only up to truncation error.
+  // Pinning one particle would dump that incompatibility on it as a point source, which grows
+  // (seen on the Taylor-Green vortex). Instead the system is bordered: one more unknown lambda, a
+  // uniform source added to every MLPG_R row, and one more row fixing the mean nodal pressure:
+  //   L p - (R_I^2/4) lambda = b,   (1/N) sum p = 0.
+  const std::int64_t nu = np + 1;
+  const std::int64_t lambda_column = np;
   rep.unknowns = nu;
-  // Pressure reference: the system has only Neumann and periodic conditions, so fix p = 0 at the
-  // highest wall particle (leftmost among equals), or at the fluid particle of smallest id.
+  // Output level: p = 0 at the highest wall particle (leftmost among equals); without walls the
+  // mean nodal pressure is zero.
   std::int64_t reference = -1;
   for (std::int64_t i = 0; i < n; ++i) {
     if (P.kind[i] == Kind::dummy) continue;
@@ -160,15 +169,14 @@ const StepReport& Simulation::step(double max_dt) {
     if (wi) {
       const Vec2 &a = P.position[i], &b = P.position[reference];
       if (a.y() > b.y() || (a.y() == b.y() && a.x() < b.x())) reference = i;
-    } else if (P.id[i] < P.id[reference]) {
-      reference = i;
     }
   }
+  if (reference >= 0 && P.kind[reference] != Kind::wall) reference = -1;
 
-  std::vector<Row> rows(nu), centre_rows(nu);
+  std::vector<Row> rows(nu), centre_rows(np);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nu);
-  std::vector<double> centre_const(nu, 0.0);
-  MlpgrGeometry geo{rs, ri, spec_.method.quadrature_points, MlsOptions{}};
+  std::vector<double> centre_const(np, 0.0);
+  MlpgrGeometry geo{rs, ri, spec_.method.quadrature_points, MlsOptions{}, spec_.method.centre_term};
   std::int64_t fallback_rows = 0;
   bool neumann_failed = false;
   std::int64_t neumann_failed_id = -1;
@@ -180,7 +188,7 @@ const StepReport& Simulation::step(double max_dt) {
     std::vector<Vec2> flux, offsets, grad;
     std::vector<std::int32_t> nodes;
 #pragma omp for schedule(dynamic, 64)
-    for (std::int64_t r = 0; r < nu; ++r) {
+    for (std::int64_t r = 0; r < np; ++r) {
       const std::int64_t i = particle_of[r];
       const Fluid& f = spec_.fluids[P.phase[i]];
       nodes.clear();
@@ -212,6 +220,7 @@ const StepReport& Simulation::step(double max_dt) {
           }
         }
         rhs[r] = b;
+        row.emplace_back(lambda_column, -0.25 * ri * ri);
       } else {
         // Wall particle: Neumann row n . grad p = rho g . n with the one-sided quadratic
         // least-squares gradient over fluid and wall neighbours (SFDI if that is singular).
@@ -268,23 +277,20 @@ const StepReport& Simulation::step(double max_dt) {
                          std::to_string(neumann_failed_id));
   }
   rep.rows_with_fallback = fallback_rows;
-  if (reference >= 0) {
-    const std::int64_t r = column[reference];
-    rows[r].assign(1, {r, 1.0});
-    rhs[r] = 0.0;
-  }
+  rows[lambda_column].reserve(np);
+  for (std::int64_t r = 0; r < np; ++r) rows[lambda_column].emplace_back(r, 1.0 / static_cast<double>(np));
 
-  SparseMatrix a(nu, nu), c(nu, nu);
+  SparseMatrix a(nu, nu), c(np, nu);
   {
-    std::vector<std::int64_t> nnz(nu), cnnz(nu);
-    for (std::int64_t r = 0; r < nu; ++r) {
-      nnz[r] = static_cast<std::int64_t>(rows[r].size());
-      cnnz[r] = static_cast<std::int64_t>(centre_rows[r].size());
-    }
+    std::vector<std::int64_t> nnz(nu), cnnz(np);
+    for (std::int64_t r = 0; r < nu; ++r) nnz[r] = static_cast<std::int64_t>(rows[r].size());
+    for (std::int64_t r = 0; r < np; ++r) cnnz[r] = static_cast<std::int64_t>(centre_rows[r].size());
     a.reserve(nnz);
     c.reserve(cnnz);
     for (std::int64_t r = 0; r < nu; ++r) {
       for (const auto& [col, v] : rows[r]) a.insert(r, col) = v;
+    }
+    for (std::int64_t r = 0; r < np; ++r) {
       for (const auto& [col, v] : centre_rows[r]) c.insert(r, col) = v;
     }
     a.makeCompressed();
@@ -295,7 +301,8 @@ const StepReport& Simulation::step(double max_dt) {
   // 5. Solve, warm-started from the last nodal pressures.
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
-  for (std::int64_t r = 0; r < nu; ++r) x[r] = state_.nodal_pressure[particle_of[r]];
+  for (std::int64_t r = 0; r < np; ++r) x[r] = state_.nodal_pressure[particle_of[r]];
+  x[lambda_column] = 0.0;
   SolverOptions so;
   so.kind = spec_.method.solver;
   so.tolerance = spec_.method.solver_tolerance;
@@ -309,7 +316,14 @@ const StepReport& Simulation::step(double max_dt) {
   t0 = wall_clock();
   const Eigen::VectorXd p_unknowns = c * x;
   std::vector<double> pressure(n, 0.0);
-  for (std::int64_t r = 0; r < nu; ++r) pressure[particle_of[r]] = p_unknowns[r] + centre_const[r];
+  for (std::int64_t r = 0; r < np; ++r) pressure[particle_of[r]] = p_unknowns[r] + centre_const[r];
+  if (reference >= 0) {
+    const double level = pressure[reference];
+    for (std::int64_t r = 0; r < np; ++r) {
+      pressure[particle_of[r]] -= level;
+      x[r] -= level;
+    }
+  }
   for (std::int64_t i = 0; i < n; ++i) {
     if (P.kind[i] == Kind::dummy) pressure[i] = pressure[walls_.anchor[i]] + dummy_offset[i];
   }
@@ -364,9 +378,13 @@ const StepReport& Simulation::step(double max_dt) {
     }
     next.position[i] = xn;
   }
+  if (spec_.method.shifting) {
+    const NeighbourList moved = find_neighbours(next.position, domain, 2.0 * dx);
+    shift_particles(next, domain, moved, dx, dt, spec_.method.shifting_coefficient);
+  }
   std::vector<Vec2> acceleration(n, Vec2::Zero());
   for (std::int64_t i = 0; i < n; ++i) acceleration[i] = (next.velocity[i] - P.velocity[i]) / dt;
-  for (std::int64_t r = 0; r < nu; ++r) state_.nodal_pressure[particle_of[r]] = x[r];
+  for (std::int64_t r = 0; r < np; ++r) state_.nodal_pressure[particle_of[r]] = x[r];
   state_.particles = std::move(next);
   state_.acceleration = std::move(acceleration);
   state_.time += dt;

@@ -1068,6 +1068,9 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.subdomain_radius = m.at("subdomain_radius").get<double>();
   spec.method.quadrature_points = m.at("quadrature_points").get<int>();
   spec.method.gradient_radius = m.at("gradient_radius").get<double>();
+  spec.method.centre_term = m.at("centre_term").get<std::string>() == "nodal" ? mlpgr::CentreTerm::nodal : mlpgr::CentreTerm::mls;
+  spec.method.shifting = m.at("shifting").get<bool>();
+  spec.method.shifting_coefficient = m.at("shifting_coefficient").get<double>();
   spec.method.solver =
       m.at("solver").get<std::string>() == "umfpack" ? LinearSolverKind::umfpack : LinearSolverKind::bicgstab;
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();

@@ -582,6 +582,9 @@ TEST(ManifestResolve, DefaultsAreFilledAndMatchTheEngineDefaults) {
   EXPECT_EQ(r.spec.method.subdomain_radius, m.subdomain_radius);
   EXPECT_EQ(r.spec.method.quadrature_points, m.quadrature_points);
   EXPECT_EQ(r.spec.method.gradient_radius, m.gradient_radius);
+  EXPECT_EQ(r.spec.method.centre_term, m.centre_term);
+  EXPECT_EQ(r.spec.method.shifting, m.shifting);
+  EXPECT_EQ(r.spec.method.shifting_coefficient, m.shifting_coefficient);
   EXPECT_EQ(r.spec.method.solver, m.solver);
   EXPECT_EQ(r.spec.method.solver_tolerance, m.solver_tolerance);
   EXPECT_EQ(r.spec.method.solver_max_iterations, m.solver_max_iterations);

@@ -196,10 +196,7 @@ TEST(ParticleSet, CheckConsistentNamesTheFieldOutOfStep) {
   }
 }
 
-// "Its id is the next free one" (particles.hpp): after a reorder the last slot need not hold the
-// largest id, and ParticleSet::add / resize continue from id.back() + 1, which can hand out an id that
-// is still in use. Disabled until particles.cpp continues from the largest id (reported to its owner).
-TEST(ParticleSet, DISABLED_IdsStayUniqueWhenAddingAfterAReorder) {
+TEST(ParticleSet, IdsStayUniqueWhenAddingAfterAReorder) {
   ParticleSet s = make_set(3);
   s.reorder(std::vector<std::size_t>{2, 0, 1});  // ids now 2, 0, 1
   s.add(Vec2(0, 0), Vec2(0, 0), 0, Kind::fluid);

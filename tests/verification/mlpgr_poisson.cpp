@@ -63,11 +63,12 @@ Problem make_problem(int n, bool neumann_left_bottom, unsigned seed) {
 }
 
 /// Max-norm error of p^h at the particles.
-double solve_error(int n, bool neumann, mlpgr::LinearSolverKind kind, int* iterations = nullptr) {
+double solve_error(int n, bool neumann, mlpgr::LinearSolverKind kind, mlpgr::CentreTerm centre_term,
+                   int* iterations = nullptr) {
   const Problem prob = make_problem(n, neumann, 12345u + static_cast<unsigned>(n));
   const double dx = 1.0 / n;
   const mlpgr::Domain domain{Vec2(0, 0), Vec2(1, 1), false, false};
-  const mlpgr::MlpgrGeometry geo{2.5 * dx, 0.5 * dx, 8, {}};
+  const mlpgr::MlpgrGeometry geo{2.5 * dx, 0.5 * dx, 8, {}, centre_term};
   const auto nb = mlpgr::find_neighbours(prob.x, domain, geo.support + geo.subdomain);
   const auto np = static_cast<std::int64_t>(prob.x.size());
 
@@ -130,14 +131,15 @@ double solve_error(int n, bool neumann, mlpgr::LinearSolverKind kind, int* itera
   return err;
 }
 
-void convergence(bool neumann, double min_order) {
+void convergence(bool neumann, mlpgr::CentreTerm centre, double min_order) {
   const int ns[] = {16, 32, 64};
   double e[3];
   int it[3];
-  std::printf("MLPG_R Poisson, %s: dx, max-norm error, order, BiCGSTAB iterations\n",
-              neumann ? "Neumann on left and bottom, Dirichlet elsewhere" : "Dirichlet boundary");
+  std::printf("MLPG_R Poisson, %s, centre term %s: dx, max-norm error, order, BiCGSTAB iterations\n",
+              neumann ? "Neumann on left and bottom, Dirichlet elsewhere" : "Dirichlet boundary",
+              centre == mlpgr::CentreTerm::mls ? "by MLS" : "nodal");
   for (int k = 0; k < 3; ++k) {
-    e[k] = solve_error(ns[k], neumann, mlpgr::LinearSolverKind::bicgstab, &it[k]);
+    e[k] = solve_error(ns[k], neumann, mlpgr::LinearSolverKind::bicgstab, centre, &it[k]);
     if (k == 0) {
       std::printf("  1/%-3d %.3e   -     %d\n", ns[k], e[k], it[k]);
     } else {
@@ -152,15 +154,21 @@ void convergence(bool neumann, double min_order) {
 }  // namespace
 
 // 1.7: acceptance of "MLPG_R Poisson", ../shared/spec/validation.md.
-TEST(MlpgrPoisson, DirichletManufacturedSolutionConvergesAtOrderAtLeast1p7) { convergence(false, 1.7); }
+TEST(MlpgrPoisson, DirichletManufacturedSolutionConvergesAtOrderAtLeast1p7) {
+  convergence(false, mlpgr::CentreTerm::mls, 1.7);
+  convergence(false, mlpgr::CentreTerm::nodal, 1.7);
+}
 
 // The issue asks only that the Neumann variant converges; 1.0 is our bar (the one-sided Neumann rows
 // are first-order consistent at worst).
-TEST(MlpgrPoisson, NeumannOnTwoSidesConverges) { convergence(true, 1.0); }
+TEST(MlpgrPoisson, NeumannOnTwoSidesConverges) {
+  convergence(true, mlpgr::CentreTerm::mls, 1.0);
+  convergence(true, mlpgr::CentreTerm::nodal, 1.0);
+}
 
 // The direct and the iterative solver must agree on the same system.
 TEST(MlpgrPoisson, UmfpackAndBicgstabAgree) {
-  const double e1 = solve_error(32, false, mlpgr::LinearSolverKind::bicgstab);
-  const double e2 = solve_error(32, false, mlpgr::LinearSolverKind::umfpack);
+  const double e1 = solve_error(32, false, mlpgr::LinearSolverKind::bicgstab, mlpgr::CentreTerm::mls);
+  const double e2 = solve_error(32, false, mlpgr::LinearSolverKind::umfpack, mlpgr::CentreTerm::mls);
   EXPECT_NEAR(e1, e2, 1e-3 * e1);
 }

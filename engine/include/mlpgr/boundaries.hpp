@@ -20,7 +20,7 @@ struct WallGeometry {
 };
 
 /// Classifies the wall and dummy particles of `particles` against the box sides of `domain`.
-/// Throws InputError if a dummy particle finds no wall particle within 4 spacings.
+/// Throws InputError if a dummy particle finds no wall particle within 5 spacings.
 WallGeometry classify_walls(const ParticleSet& particles, const Domain& domain, const Boundaries& boundaries,
                             double spacing);
 

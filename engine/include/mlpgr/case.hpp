@@ -71,6 +71,9 @@ struct FillEntry {
 
 enum class JumpCondition { high_viscosity, low_viscosity };
 enum class LinearSolverKind { bicgstab, umfpack };
+/// How the MLPG_R row takes the pressure at the sub-domain centre (method-notes §3.5): by MLS,
+/// p^h(x_I), or as the row particle's own nodal unknown p_I.
+enum class CentreTerm { mls, nodal };
 
 /// Numerical options of the method (`method.*` of the manifest), with the tested defaults of
 /// method-notes §3.7 and §12. Lengths are in units of the particle spacing dx.
@@ -79,6 +82,9 @@ struct MethodOptions {
   double support_radius = 2.5;    ///< MLS support r_s / dx
   double subdomain_radius = 0.5;  ///< MLPG_R sub-domain R_I / dx
   int quadrature_points = 8;      ///< N_q on the sub-domain circle
+  CentreTerm centre_term = CentreTerm::mls;
+  bool shifting = false;             ///< particle shifting (shifting.hpp), off by default
+  double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
   LinearSolverKind solver = LinearSolverKind::bicgstab;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver

@@ -23,7 +23,7 @@ struct SolverOptions {
   double tolerance = 1e-8;
   int max_iterations = 2000;
   double ilut_drop_tolerance = 1e-4;
-  int ilut_fill_factor = 10;
+  int ilut_fill_factor = 4;
 };
 
 /// Solves A x = b; x holds the initial guess on entry (warm start) and the solution on exit.

@@ -45,6 +45,9 @@ class ParticleSet {
   /// Checks that all fields have the same length; throws InputError naming the field otherwise.
   void check_consistent() const;
 
+  /// One more than the largest id in use (0 for an empty set).
+  [[nodiscard]] std::int64_t next_id() const;
+
   [[nodiscard]] bool is_interface(std::size_t i) const { return (flags[i] & flag::interface) != 0; }
 };
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "mlpgr/geometry.hpp"
+#include "mlpgr/case.hpp"
 #include "mlpgr/mls.hpp"
 
 namespace mlpgr {
@@ -23,6 +24,7 @@ struct MlpgrGeometry {
   double subdomain = 0;  ///< R_I (absolute)
   int quadrature_points = 8;
   MlsOptions mls;
+  CentreTerm centre = CentreTerm::mls;  ///< p^h(x_I) by MLS, or the row's own nodal unknown
 };
 
 /// Reusable buffers for one thread; no allocation once they have grown.
@@ -32,8 +34,10 @@ struct MlpgrScratch {
   std::vector<std::int32_t> nodes;
 };
 
-/// Coefficients of one MLPG_R row over `nodes` (indices into `positions`, row particle included):
-///   lhs[k]    = (1/N_q) sum_q Phi_k(x_q) - Phi_k(x_I)
+/// Coefficients of one MLPG_R row over `nodes` (indices into `positions`; nodes[0] is the row
+/// particle itself):
+///   lhs[k]    = (1/N_q) sum_q Phi_k(x_q) - Phi_k(x_I)      (CentreTerm::mls)
+///   lhs[k]    = (1/N_q) sum_q Phi_k(x_q) - [k = 0]         (CentreTerm::nodal)
 ///   centre[k] = Phi_k(x_I)              (for the post-solve p_I = p^h(x_I); may be empty)
 ///   flux[k]   = (1/N_q) sum_q Phi_k(x_q) n_q   (so the velocity term is sum_k flux[k] . u*_k; may be empty)
 /// Returns the worst (highest-numbered) MLS basis used over the N_q + 1 evaluations.

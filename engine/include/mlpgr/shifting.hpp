@@ -1,0 +1,20 @@
+#pragma once
+/// Particle shifting (Fickian form of Lind, Xu, Stansby & Rogers 2012, after Xu, Stansby & Laurence
+/// 2009): Lagrangian particles cluster along the outflow lines of stagnation points until stencils
+/// degenerate; shifting moves each particle down the gradient of the particle concentration,
+///   dr_i = -D grad C_i,  C_i = sum_j dx^2 W(|x_i - x_j|),  D = A dx |u_i| dt,
+/// with W the normalised quartic spline of radius 2 dx, |dr_i| capped at 0.2 dx, and the velocity
+/// carried along by a first-order Taylor correction u_i += dr_i . grad u_i (quadratic WLS gradient).
+/// Off by default (method-notes §10); acts within one phase: a particle sees only its own phase's
+/// fluid particles and the walls, so it never pushes across an interface.
+#include "mlpgr/neighbours.hpp"
+#include "mlpgr/particles.hpp"
+
+namespace mlpgr {
+
+/// Shifts the fluid particles of `particles` (positions wrapped into periodic domains) and corrects
+/// their velocities. `neighbours` must hold every pair within 2 dx (a larger radius is fine).
+void shift_particles(ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours, double dx,
+                     double dt, double coefficient);
+
+}  // namespace mlpgr

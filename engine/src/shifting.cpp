@@ -1,0 +1,67 @@
+#include "mlpgr/shifting.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "mlpgr/wls.hpp"
+
+namespace mlpgr {
+
+void shift_particles(ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours, double dx,
+                     double dt, double coefficient) {
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  const double h = 2.0 * dx;                                 // kernel radius
+  const double norm = 5.0 / (std::numbers::pi * h * h);      // int W dA = 1 for the quartic spline
+  const double volume = dx * dx;
+  const double cap = 0.2 * dx;
+  std::vector<Vec2> shift(n, Vec2::Zero());
+  std::vector<Vec2> velocity = particles.velocity;
+#pragma omp parallel
+  {
+    std::vector<Vec2> offsets, grad;
+    std::vector<std::int32_t> used;
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (particles.kind[i] != Kind::fluid) continue;
+      Vec2 grad_c = Vec2::Zero();
+      offsets.clear();
+      used.clear();
+      for (std::int32_t j : neighbours.of(i)) {
+        if (particles.kind[j] == Kind::fluid && particles.phase[j] != particles.phase[i]) continue;
+        const Vec2 d = domain.delta(particles.position[i], particles.position[j]);  // x_j - x_i
+        const double r = d.norm();
+        if (r >= h || r == 0.0) continue;
+        const double q = r / h;
+        const double dw_dq = -12.0 * q * (1.0 - q) * (1.0 - q);  // w = (1-q)^3 (1+3q)
+        grad_c += volume * norm * dw_dq / h * (-d / r);            // grad_i W(|x_i - x_j|)
+        if (r < 2.5 * dx && particles.kind[j] != Kind::dummy) {
+          offsets.push_back(d);
+          used.push_back(j);
+        }
+      }
+      const double diffusion = coefficient * dx * particles.velocity[i].norm() * dt;
+      Vec2 dr = -diffusion * grad_c;
+      const double len = dr.norm();
+      if (len > cap) dr *= cap / len;
+      shift[i] = dr;
+      grad.resize(offsets.size());
+      if (len > 0.0 && wls_quadratic(offsets, 2.5 * dx, grad, {})) {
+        // u_i + dr . grad u_i, with grad u from differences u_j - u_i.
+        Vec2 du = Vec2::Zero();
+        for (std::size_t k = 0; k < used.size(); ++k) {
+          du += grad[k].dot(dr) * (particles.velocity[used[k]] - particles.velocity[i]);
+        }
+        velocity[i] = particles.velocity[i] + du;
+      }
+    }
+  }
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (particles.kind[i] != Kind::fluid) continue;
+    particles.position[i] = domain.wrap(particles.position[i] + shift[i]);
+    particles.velocity[i] = velocity[i];
+  }
+}
+
+}  // namespace mlpgr
