@@ -329,6 +329,7 @@ const StepReport& Simulation::step(double max_dt) {
   }
   ParticleSet next = P;
   bool gradient_failed = false;
+  constexpr double gradient_max_condition = 30.0;
 #pragma omp parallel
   {
     std::vector<Vec2> offsets, coeff;
@@ -336,16 +337,25 @@ const StepReport& Simulation::step(double max_dt) {
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       if (P.kind[i] != Kind::fluid) continue;
-      offsets.clear();
-      used.clear();
-      for (std::int32_t j : nb.of(i)) {
-        const Vec2 d = domain.delta(P.position[i], P.position[j]);
-        if (d.squaredNorm() >= rg * rg) continue;
-        offsets.push_back(d);
-        used.push_back(j);
+      // The SFDI weights vanish at rg; where particles have stretched along one direction (near
+      // stagnation points) the moment matrix then loses that direction and the coefficients blow
+      // up. Widen the radius, up to the neighbour-list radius, until it is well conditioned.
+      bool ok = false;
+      for (double radius = rg;; radius = std::min(1.25 * radius, rs + ri)) {
+        offsets.clear();
+        used.clear();
+        for (std::int32_t j : nb.of(i)) {
+          const Vec2 d = domain.delta(P.position[i], P.position[j]);
+          if (d.squaredNorm() >= radius * radius) continue;
+          offsets.push_back(d);
+          used.push_back(j);
+        }
+        coeff.resize(offsets.size());
+        const bool last = radius >= rs + ri;
+        ok = sfdi_gradient(offsets, radius, coeff, last ? 1e12 : gradient_max_condition);
+        if (ok || last) break;
       }
-      coeff.resize(offsets.size());
-      if (!sfdi_gradient(offsets, rg, coeff)) {
+      if (!ok) {
 #pragma omp atomic write
         gradient_failed = true;
         continue;

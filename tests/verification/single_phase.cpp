@@ -132,10 +132,12 @@ mlpgr::State taylor_green_state(const CaseSpec& c) {
 }  // namespace
 
 // 3 % on the decay rate at dx = L/64 up to half energy: issue 3's Taylor-Green verification.
-// Disabled because it fails: the Lagrangian particles near the four stagnation points stretch to
-// ~1.9 dx along the outflow and compress to ~0.45 dx across it by t ~ 0.12, the MLS stencils of
-// support 2.5 dx then see too few columns of nodes, and the run blows up at t ~ 0.12 (energy has
-// fallen only to 0.83 of its start by then, 0.5 is needed at t = 0.44). Reported on issue 3.
+// Disabled because it fails: the Lagrangian particles near the four stagnation points compress
+// across the outflow separatrices and stretch along them (0.45 dx x 1.9 dx by t = 0.12, ~10:1 by
+// t = 0.44, the half-energy time). The SFDI gradient (now widened where ill-conditioned) and then
+// the quadratic MLS of the pressure rows lose the stretched direction and the run diverges at
+// t ~ 0.14. Fickian shifting does not help (it sees density gradients, not anisotropy); this needs
+// remeshing or an anisotropy-aware regularisation. Measured and reported on issue 3.
 TEST(TaylorGreen, DISABLED_KineticEnergyDecayRateWithinThreePercentAtRe100) {
   const double nu = 0.01;  // Re = U L / nu = 100 with U = L = 1
   CaseSpec c = taylor_green_case(1.0 / 64, nu);
