@@ -1,0 +1,395 @@
+#include "analysis.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "mlpgr/curvature.hpp"
+#include "mlpgr/errors.hpp"
+
+namespace mlpgr::postproc {
+
+namespace {
+
+/// A uniform bucket grid over a point set for radius queries (cell size = the query radius, so a query
+/// looks at 3 x 3 cells). Periodic x is handled by ghost copies of the points within one cell of either
+/// end of the period, each remembering its original index; offsets returned are then the minimum-image
+/// ones as long as the radius is below half the period.
+class PointGrid {
+ public:
+  PointGrid(std::span<const Vec2> points, double cell, double period) : cell_(cell) {
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      pts_.push_back(points[i]);
+      orig_.push_back(i);
+    }
+    if (period > 0.0 && !points.empty()) {
+      double lo = std::numeric_limits<double>::infinity();
+      for (const auto& p : points) lo = std::min(lo, p.x());
+      const double hi = lo + period;
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        if (points[i].x() < lo + cell) {
+          pts_.emplace_back(points[i].x() + period, points[i].y());
+          orig_.push_back(i);
+        }
+        if (points[i].x() > hi - cell) {
+          pts_.emplace_back(points[i].x() - period, points[i].y());
+          orig_.push_back(i);
+        }
+      }
+    }
+    if (pts_.empty()) return;
+    lo_ = pts_[0];
+    Vec2 hi = pts_[0];
+    for (const auto& p : pts_) {
+      lo_ = lo_.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    nx_ = static_cast<long>(std::floor((hi.x() - lo_.x()) / cell_)) + 1;
+    ny_ = static_cast<long>(std::floor((hi.y() - lo_.y()) / cell_)) + 1;
+    start_.assign(static_cast<std::size_t>(nx_ * ny_) + 1, 0);
+    std::vector<long> c(pts_.size());
+    for (std::size_t i = 0; i < pts_.size(); ++i) {
+      c[i] = cell_of(pts_[i]);
+      ++start_[static_cast<std::size_t>(c[i]) + 1];
+    }
+    for (std::size_t k = 1; k < start_.size(); ++k) start_[k] += start_[k - 1];
+    std::vector<std::size_t> fill(start_.begin(), start_.end() - 1);
+    items_.resize(pts_.size());
+    for (std::size_t i = 0; i < pts_.size(); ++i) items_[fill[static_cast<std::size_t>(c[i])]++] = i;
+  }
+
+  /// Calls f(original index, point - x) for every point within `radius` (<= cell) of x.
+  template <class F>
+  void for_each_near(const Vec2& x, double radius, F&& f) const {
+    if (pts_.empty()) return;
+    const long ix = static_cast<long>(std::floor((x.x() - lo_.x()) / cell_));
+    const long iy = static_cast<long>(std::floor((x.y() - lo_.y()) / cell_));
+    const double r2 = radius * radius;
+    for (long cy = std::max(0L, iy - 1); cy <= std::min(ny_ - 1, iy + 1); ++cy) {
+      for (long cx = std::max(0L, ix - 1); cx <= std::min(nx_ - 1, ix + 1); ++cx) {
+        const auto k = static_cast<std::size_t>(cy * nx_ + cx);
+        for (std::size_t a = start_[k]; a < start_[k + 1]; ++a) {
+          const std::size_t i = items_[a];
+          const Vec2 d = pts_[i] - x;
+          if (d.squaredNorm() < r2) f(orig_[i], d);
+        }
+      }
+    }
+  }
+
+ private:
+  long cell_of(const Vec2& p) const {
+    const long ix = std::clamp(static_cast<long>(std::floor((p.x() - lo_.x()) / cell_)), 0L, nx_ - 1);
+    const long iy = std::clamp(static_cast<long>(std::floor((p.y() - lo_.y()) / cell_)), 0L, ny_ - 1);
+    return iy * nx_ + ix;
+  }
+  double cell_;
+  Vec2 lo_{0.0, 0.0};
+  long nx_ = 0, ny_ = 0;
+  std::vector<Vec2> pts_;
+  std::vector<std::size_t> orig_;
+  std::vector<std::size_t> start_;
+  std::vector<std::size_t> items_;
+};
+
+double wrap(double d, double period) { return period > 0.0 ? d - period * std::round(d / period) : d; }
+
+}  // namespace
+
+double quartic_weight(double q) {
+  if (q >= 1.0) return 0.0;
+  const double q2 = q * q;
+  return 1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2;
+}
+
+double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing) {
+  if (positions.size() != in_region.size()) throw InputError("region_perimeter: sizes differ");
+  if (!(spacing > 0.0)) throw InputError("region_perimeter: spacing must be > 0");
+  const double h = 2.0 * spacing;
+  const double step = 0.5 * spacing;
+  bool any = false;
+  Vec2 lo{0.0, 0.0}, hi{0.0, 0.0};
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    if (!in_region[i]) continue;
+    if (!any) lo = hi = positions[i];
+    lo = lo.cwiseMin(positions[i]);
+    hi = hi.cwiseMax(positions[i]);
+    any = true;
+  }
+  if (!any) return 0.0;
+  // Grid nodes padded past the region by h + 2 steps, so the contour is closed inside the grid.
+  const double pad = h + 2.0 * step;
+  lo.array() -= pad;
+  hi.array() += pad;
+  const long nx = static_cast<long>(std::ceil((hi.x() - lo.x()) / step)) + 1;
+  const long ny = static_cast<long>(std::ceil((hi.y() - lo.y()) / step)) + 1;
+  // Only particles that can reach the grid matter.
+  std::vector<Vec2> pts;
+  std::vector<std::uint8_t> ind;
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    const Vec2& p = positions[i];
+    if (p.x() > lo.x() - h && p.x() < lo.x() + static_cast<double>(nx) * step + h && p.y() > lo.y() - h &&
+        p.y() < lo.y() + static_cast<double>(ny) * step + h) {
+      pts.push_back(p);
+      ind.push_back(in_region[i] ? 1 : 0);
+    }
+  }
+  const PointGrid grid(pts, h, 0.0);
+  std::vector<double> c(static_cast<std::size_t>(nx * ny), 0.0);
+  for (long j = 0; j < ny; ++j) {
+    for (long i = 0; i < nx; ++i) {
+      const Vec2 x{lo.x() + static_cast<double>(i) * step, lo.y() + static_cast<double>(j) * step};
+      double sw = 0.0, swi = 0.0;
+      grid.for_each_near(x, h, [&](std::size_t k, const Vec2& d) {
+        const double w = quartic_weight(d.norm() / h);
+        sw += w;
+        swi += w * ind[k];
+      });
+      c[static_cast<std::size_t>(j * nx + i)] = sw > 0.0 ? swi / sw : 0.0;
+    }
+  }
+  // Marching squares, level 0.5: corners in order (0,0), (1,0), (1,1), (0,1); edge e joins corner e and
+  // corner e+1 (mod 4). Each crossed edge gets the linearly interpolated crossing point.
+  constexpr double level = 0.5;
+  double perimeter = 0.0;
+  const Vec2 corner_offset[4] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  for (long j = 0; j + 1 < ny; ++j) {
+    for (long i = 0; i + 1 < nx; ++i) {
+      double v[4];
+      v[0] = c[static_cast<std::size_t>(j * nx + i)];
+      v[1] = c[static_cast<std::size_t>(j * nx + i + 1)];
+      v[2] = c[static_cast<std::size_t>((j + 1) * nx + i + 1)];
+      v[3] = c[static_cast<std::size_t>((j + 1) * nx + i)];
+      bool in[4];
+      int count = 0;
+      for (int k = 0; k < 4; ++k) count += (in[k] = v[k] > level) ? 1 : 0;
+      if (count == 0 || count == 4) continue;
+      Vec2 cross[4] = {Vec2::Zero(), Vec2::Zero(), Vec2::Zero(), Vec2::Zero()};
+      bool crossed[4] = {false, false, false, false};
+      for (int e = 0; e < 4; ++e) {
+        const int a = e, b = (e + 1) % 4;
+        crossed[e] = in[a] != in[b];
+        if (crossed[e]) {
+          const double t = (level - v[a]) / (v[b] - v[a]);
+          cross[e] = (corner_offset[a] + t * (corner_offset[b] - corner_offset[a])) * step;
+        }
+      }
+      if (count == 2 && in[0] == in[2]) {
+        // Saddle: cut off the two corners whose state differs from the cell centre's.
+        const bool centre_in = 0.25 * (v[0] + v[1] + v[2] + v[3]) > level;
+        for (int k = 0; k < 4; ++k) {
+          if (in[k] != centre_in) perimeter += (cross[k] - cross[(k + 3) % 4]).norm();
+        }
+        continue;
+      }
+      Vec2 ends[2] = {Vec2::Zero(), Vec2::Zero()};
+      int n = 0;
+      for (int e = 0; e < 4; ++e) {
+        if (crossed[e]) ends[n++] = cross[e];
+      }
+      perimeter += (ends[0] - ends[1]).norm();
+    }
+  }
+  return perimeter;
+}
+
+FluidMetrics fluid_metrics(const store::Snapshot& s, std::uint8_t phase, double spacing) {
+  FluidMetrics m;
+  std::vector<Vec2> pts;
+  std::vector<std::uint8_t> ind;
+  std::size_t count = 0;
+  Vec2 sx{0.0, 0.0}, su{0.0, 0.0};
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] != Kind::fluid) continue;
+    m.max_speed = std::max(m.max_speed, s.velocity[i].norm());
+    pts.push_back(s.position[i]);
+    const bool mine = s.phase[i] == phase;
+    ind.push_back(mine ? 1 : 0);
+    if (mine) {
+      ++count;
+      sx += s.position[i];
+      su += s.velocity[i];
+    }
+  }
+  if (count == 0) {
+    throw InputError("snapshot at step " + std::to_string(s.header.step) + " has no fluid particle of phase " +
+                     std::to_string(phase));
+  }
+  const double n = static_cast<double>(count);
+  m.area = n * spacing * spacing;
+  m.centroid = sx / n;
+  m.velocity = su / n;
+  const double perimeter = region_perimeter(pts, ind, spacing);
+  m.circularity = perimeter > 0.0 ? 2.0 * std::sqrt(std::numbers::pi * m.area) / perimeter : 0.0;
+  return m;
+}
+
+std::vector<Vec2> interface_points(const store::Snapshot& s, int phase) {
+  std::vector<Vec2> out;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] == Kind::fluid && s.interface[i] != 0 && (phase < 0 || s.phase[i] == phase)) {
+      out.push_back(s.position[i]);
+    }
+  }
+  return out;
+}
+
+double interface_elevation(std::span<const Vec2> points, double x, double spacing, double period) {
+  double r = 2.5 * spacing;
+  for (int attempt = 0; attempt < 4; ++attempt, r *= 2.0) {
+    // Normal equations of the weighted fit in the scaled variable q = d / r (conditioned like a unit
+    // interval): M = sum w [1 q q^2]^T [1 q q^2], rhs = sum w y [1 q q^2].
+    double m[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+    double b[3] = {0, 0, 0};
+    int n = 0;
+    for (const auto& p : points) {
+      const double q = wrap(p.x() - x, period) / r;
+      if (std::abs(q) >= 1.0) continue;
+      const double w = quartic_weight(std::abs(q));
+      const double basis[3] = {1.0, q, q * q};
+      for (int a = 0; a < 3; ++a) {
+        for (int c = 0; c < 3; ++c) m[a][c] += w * basis[a] * basis[c];
+        b[a] += w * basis[a] * p.y();
+      }
+      ++n;
+    }
+    if (n < 4) continue;
+    // Cramer's rule for a0 (3 x 3).
+    auto det3 = [](const double a[3][3]) {
+      return a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+             a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+    };
+    const double det = det3(m);
+    if (!(std::abs(det) > 1e-12 * std::pow(m[0][0], 3))) continue;
+    double m0[3][3];
+    for (int a = 0; a < 3; ++a) {
+      m0[a][0] = b[a];
+      m0[a][1] = m[a][1];
+      m0[a][2] = m[a][2];
+    }
+    return det3(m0) / det;
+  }
+  throw InputError("no interface particles around x = " + std::to_string(x) +
+                   " (expected at least 4 within 20 particle spacings)");
+}
+
+std::vector<InterfaceRow> interface_rows(const store::Snapshot& s, double spacing, double period) {
+  const double radius = 3.5 * spacing;
+  std::vector<std::size_t> fluid;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] == Kind::fluid) fluid.push_back(i);
+  }
+  std::vector<Vec2> pos;
+  pos.reserve(fluid.size());
+  for (const auto i : fluid) pos.push_back(s.position[i]);
+  const PointGrid grid(pos, radius, period);
+  std::vector<InterfaceRow> rows;
+  std::vector<Vec2> offsets;
+  for (std::size_t a = 0; a < fluid.size(); ++a) {
+    const std::size_t i = fluid[a];
+    if (s.interface[i] == 0) continue;
+    offsets.clear();
+    Vec2 towards_other{0.0, 0.0}, towards_zero{0.0, 0.0};
+    int n_other = 0, n_zero = 0;
+    grid.for_each_near(s.position[i], radius, [&](std::size_t b, const Vec2& d) {
+      const std::size_t j = fluid[b];
+      if (s.phase[j] != 0) {
+        towards_other += d;
+        ++n_other;
+      } else {
+        towards_zero += d;
+        ++n_zero;
+      }
+      if (j != i && s.interface[j] != 0) offsets.push_back(d);
+    });
+    Vec2 side{0.0, 0.0};
+    if (n_other > 0) side += towards_other / n_other;
+    if (n_zero > 0) side -= towards_zero / n_zero;
+    const CurveFit fit = fit_interface_curve(offsets, radius, side);
+    rows.push_back({s.position[i], fit.ok ? fit.kappa : 0.0, fit.ok ? fit.normal : Vec2{0.0, 0.0}});
+  }
+  return rows;
+}
+
+std::pair<double, double> interface_extremes(const store::Snapshot& s) {
+  const auto pts = interface_points(s, -1);
+  if (pts.empty()) {
+    throw InputError("snapshot at step " + std::to_string(s.header.step) + " has no interface particle");
+  }
+  double lo = pts[0].y(), hi = pts[0].y();
+  for (const auto& p : pts) {
+    lo = std::min(lo, p.y());
+    hi = std::max(hi, p.y());
+  }
+  return {lo, hi};
+}
+
+ProfileField parse_profile_field(const std::string& name) {
+  if (name == "pressure") return ProfileField::pressure;
+  if (name == "speed") return ProfileField::speed;
+  if (name == "velocity_x") return ProfileField::velocity_x;
+  if (name == "velocity_y") return ProfileField::velocity_y;
+  throw InputError("--field: expected pressure, speed, velocity_x or velocity_y, got '" + name + "'");
+}
+
+std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& from, const Vec2& to, int samples,
+                                          ProfileField field, double spacing, double period) {
+  if (samples < 2) throw InputError("--samples: expected at least 2, got " + std::to_string(samples));
+  const double h = 2.0 * spacing;
+  std::vector<std::size_t> fluid;
+  std::vector<Vec2> pos;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] == Kind::fluid) {
+      fluid.push_back(i);
+      pos.push_back(s.position[i]);
+    }
+  }
+  const PointGrid grid(pos, h, period);
+  std::vector<ProfileSample> out;
+  const double length = (to - from).norm();
+  for (int k = 0; k < samples; ++k) {
+    const double t = static_cast<double>(k) / (samples - 1);
+    ProfileSample ps;
+    ps.s = t * length;
+    ps.position = from + t * (to - from);
+    // Phase of the nearest fluid particle.
+    double best = std::numeric_limits<double>::infinity();
+    int phase = -1;
+    grid.for_each_near(ps.position, h, [&](std::size_t b, const Vec2& d) {
+      if (d.squaredNorm() < best) {
+        best = d.squaredNorm();
+        phase = s.phase[fluid[b]];
+      }
+    });
+    if (phase < 0) {
+      ps.value = std::numeric_limits<double>::quiet_NaN();
+      out.push_back(ps);
+      continue;
+    }
+    double sw = 0.0, sp = 0.0;
+    Vec2 su{0.0, 0.0};
+    grid.for_each_near(ps.position, h, [&](std::size_t b, const Vec2& d) {
+      const std::size_t j = fluid[b];
+      if (s.phase[j] != phase) return;
+      const double w = quartic_weight(d.norm() / h);
+      sw += w;
+      sp += w * s.pressure[j];
+      su += w * s.velocity[j];
+    });
+    if (!(sw > 0.0)) {
+      ps.value = std::numeric_limits<double>::quiet_NaN();
+    } else {
+      switch (field) {
+        case ProfileField::pressure: ps.value = sp / sw; break;
+        case ProfileField::speed: ps.value = (su / sw).norm(); break;
+        case ProfileField::velocity_x: ps.value = su.x() / sw; break;
+        case ProfileField::velocity_y: ps.value = su.y() / sw; break;
+      }
+    }
+    out.push_back(ps);
+  }
+  return out;
+}
+
+}  // namespace mlpgr::postproc

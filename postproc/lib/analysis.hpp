@@ -1,0 +1,88 @@
+#pragma once
+/// The quantities mlpgr-postproc extracts from one snapshot (../shared/spec/interfaces.md §1.2): fluid
+/// metrics (area, centroid, mean velocity, circularity, max speed), the interface elevation at an abscissa,
+/// per-particle interface geometry, interface extremes and field profiles along a segment. Pure functions
+/// of the snapshot's particle arrays, so the tests can feed them synthetic particle sets.
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "mlpgr/geometry.hpp"
+#include "store.hpp"
+
+namespace mlpgr::postproc {
+
+/// Quartic weight w(q) = 1 - 6 q^2 + 8 q^3 - 3 q^4 for q < 1, else 0 (the MLS weight of the engine,
+/// mls.hpp), used for every smoothing and fit below.
+double quartic_weight(double q);
+
+/// Perimeter of the region occupied by the marked particles, from a reconstructed interface: the 0.5
+/// contour of the smoothed colour function c(x) = sum_j w(|x - x_j| / h) I_j / sum_j w(|x - x_j| / h)
+/// (Shepard average of the indicator I_j = in_region[j] over all `positions`, quartic weight, h = 2
+/// spacing), traced by marching squares on a grid of step spacing / 2 and summed segment by segment
+/// (Lorensen & Cline 1987 in 2-D; saddles resolved by the cell-centre value). A point with no particle
+/// within h counts as outside. The 0.5 level of a Shepard-smoothed lattice indicator sits half-way
+/// between the last particle inside and the first outside, i.e. on the boundary of the particles' cells;
+/// curvature moves it inwards by O(h^2 kappa) (measured in tests/postproc/analysis.cpp).
+double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing);
+
+struct FluidMetrics {
+  double area = 0.0;        ///< particle count x spacing^2
+  Vec2 centroid{0.0, 0.0};  ///< mean particle position (all particles have the lattice volume)
+  Vec2 velocity{0.0, 0.0};  ///< mean particle velocity
+  double circularity = 0.0; ///< 2 sqrt(pi area) / region_perimeter (Hysing et al. 2009)
+  double max_speed = 0.0;   ///< largest |u| over all fluid particles of every phase
+};
+
+/// Metrics of the fluid particles (kind fluid) of `phase` in snapshot `s`. Walls and dummies are ignored
+/// everywhere (also in max_speed and in the colour function). Throws InputError when the snapshot has no
+/// fluid particle of that phase.
+FluidMetrics fluid_metrics(const store::Snapshot& s, std::uint8_t phase, double spacing);
+
+/// Which particles of a snapshot are used as interface points: fluid particles flagged interface, of
+/// phase `phase` (or of every phase when phase < 0).
+std::vector<Vec2> interface_points(const store::Snapshot& s, int phase);
+
+/// Interface elevation y at abscissa x, interpolated along the interface: the weighted least-squares
+/// quadratic y(d) = a0 + a1 d + a2 d^2 in d = x_j - x through the interface points within radius
+/// r = 2.5 spacing of x (quartic weight in |d| / r), evaluated at d = 0 (a0). The radius doubles (up to
+/// 3 times) when fewer than 4 points fall inside. period > 0 wraps d to [-period/2, period/2).
+/// Throws InputError when no fit is possible (no interface near x).
+double interface_elevation(std::span<const Vec2> points, double x, double spacing, double period);
+
+struct InterfaceRow {
+  Vec2 position{0.0, 0.0};
+  double curvature = 0.0;
+  Vec2 normal{0.0, 0.0};
+};
+
+/// For every interface fluid particle: its curvature and unit normal from the engine's curve fit
+/// (mlpgr/curvature.hpp, the seed's Appendix) over the other interface particles within 3.5 spacing.
+/// The normal points from phase 0 towards the other phases (the side of the nearby particles with
+/// phase != 0), and the curvature is positive when the interface bends around phase 0 (curvature.hpp's
+/// convention with side = that normal). A failed fit gives curvature 0 and normal (0, 0).
+std::vector<InterfaceRow> interface_rows(const store::Snapshot& s, double spacing, double period);
+
+/// Lowest and highest y of the interface fluid particles (every phase). Throws InputError when the
+/// snapshot has no interface particle.
+std::pair<double, double> interface_extremes(const store::Snapshot& s);
+
+enum class ProfileField { pressure, speed, velocity_x, velocity_y };
+/// Parses "pressure", "speed", "velocity_x", "velocity_y"; InputError otherwise.
+ProfileField parse_profile_field(const std::string& name);
+
+struct ProfileSample {
+  double s = 0.0;  ///< distance from the start of the segment
+  Vec2 position{0.0, 0.0};
+  double value = 0.0;  ///< NaN where no fluid particle lies within 2 spacing
+};
+
+/// `samples` equally spaced points from `from` to `to` (both included). At each, the phase is that of
+/// the nearest fluid particle, and the value the Shepard average (quartic weight, radius 2 spacing) of
+/// the field over that phase's fluid particles (pressure: each particle's own-phase pressure; speed:
+/// |averaged velocity|). Throws InputError if samples < 2.
+std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& from, const Vec2& to, int samples,
+                                          ProfileField field, double spacing, double period);
+
+}  // namespace mlpgr::postproc
