@@ -106,7 +106,10 @@ double quartic_weight(double q) {
 double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing) {
   if (positions.size() != in_region.size()) throw InputError("region_perimeter: sizes differ");
   if (!(spacing > 0.0)) throw InputError("region_perimeter: spacing must be > 0");
-  const double h = 2.0 * spacing;
+  // h = 3.75 spacing: measured in tests/postproc/metrics.cpp as the balance between the lattice ripples
+  // of the contour (which lengthen it; 2 % too long at h = 2 spacing) and the O(h^2 kappa) inward shift
+  // of a curved contour (which shortens it; ellipse tips 0.6 % short at h = 4.5 spacing).
+  const double h = 3.75 * spacing;
   const double step = 0.5 * spacing;
   bool any = false;
   Vec2 lo{0.0, 0.0}, hi{0.0, 0.0};

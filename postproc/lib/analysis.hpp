@@ -19,12 +19,12 @@ double quartic_weight(double q);
 
 /// Perimeter of the region occupied by the marked particles, from a reconstructed interface: the 0.5
 /// contour of the smoothed colour function c(x) = sum_j w(|x - x_j| / h) I_j / sum_j w(|x - x_j| / h)
-/// (Shepard average of the indicator I_j = in_region[j] over all `positions`, quartic weight, h = 2
-/// spacing), traced by marching squares on a grid of step spacing / 2 and summed segment by segment
+/// (Shepard average of the indicator I_j = in_region[j] over all `positions`, quartic weight,
+/// h = 3.75 spacing), traced by marching squares on a grid of step spacing / 2 and summed segment by segment
 /// (Lorensen & Cline 1987 in 2-D; saddles resolved by the cell-centre value). A point with no particle
 /// within h counts as outside. The 0.5 level of a Shepard-smoothed lattice indicator sits half-way
 /// between the last particle inside and the first outside, i.e. on the boundary of the particles' cells;
-/// curvature moves it inwards by O(h^2 kappa) (measured in tests/postproc/analysis.cpp).
+/// curvature moves it inwards by O(h^2 kappa) (both measured in tests/postproc/metrics.cpp).
 double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing);
 
 struct FluidMetrics {
