@@ -9,6 +9,7 @@
 
 #include "compare.hpp"
 #include "mlpgr/errors.hpp"
+#include "number_format.hpp"
 #include "rundir.hpp"
 #include "vtk_out.hpp"
 
@@ -91,8 +92,7 @@ void add_compare(CLI::App& app, std::function<void()>& action) {
       for (auto& x : vr) x *= a->factor;
       if (a->scale < 0.0) throw InputError("--scale: expected a positive number");
       const CompareResult r = compare_series(t, v, tr, vr, a->scale);
-      std::ostringstream os;
-      os.precision(15);
+      std::ostringstream os = number_stream();
       const std::string scale_kind = a->scale > 0.0 ? "given" : "max_abs_reference";
       if (a->json) {
         os << "{\"points\": " << r.points << ", \"t_first\": " << r.t_first << ", \"t_last\": " << r.t_last

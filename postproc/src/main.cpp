@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "mlpgr/errors.hpp"
 #include "mlpgr/version.hpp"
+#include "number_format.hpp"
 #include "reference.hpp"
 #include "rundir.hpp"
 
@@ -37,11 +38,7 @@ void emit(const std::string& out, const std::string& text) {
   if (!f) throw InputError(out + ": write failed");
 }
 
-std::ostringstream csv() {
-  std::ostringstream os;
-  os.precision(15);
-  return os;
-}
+std::ostringstream csv() { return number_stream(); }
 
 Vec2 parse_point(const std::string& option, const std::string& text) {
   std::istringstream is(text);
