@@ -1,6 +1,7 @@
 #include "commands.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -115,9 +116,103 @@ void add_compare(CLI::App& app, std::function<void()>& action) {
   });
 }
 
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (const char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+void add_plot(CLI::App& app, std::function<void()>& action) {
+  auto* sc = app.add_subcommand("plot", "PNG figures (matplotlib, postproc/plot.py run with /usr/bin/python3) of the "
+                                        "CSVs of the other subcommands, with reference curves: bubble, "
+                                        "capillary-wave, droplet, rayleigh-taylor");
+  struct Args {
+    std::string kind, metrics, amplitude, profile, extremes, reference, run, out;
+    std::vector<double> times;
+    double jump = std::numeric_limits<double>::quiet_NaN();
+  };
+  auto a = std::make_shared<Args>();
+  sc->add_option("KIND", a->kind, "bubble | capillary-wave | droplet | rayleigh-taylor")
+      ->required()
+      ->check(CLI::IsMember({"bubble", "capillary-wave", "droplet", "rayleigh-taylor"}));
+  sc->add_option("--metrics", a->metrics, "metrics CSV (bubble: required; droplet: max-speed history)");
+  sc->add_option("--amplitude", a->amplitude, "amplitude CSV (capillary-wave)");
+  sc->add_option("--profile", a->profile, "pressure profile CSV (droplet)");
+  sc->add_option("--extremes", a->extremes, "extremes CSV (rayleigh-taylor)");
+  sc->add_option("--reference", a->reference, "bubble: Hysing time-series file; capillary-wave: CSV of `reference "
+                                              "capillary-wave`");
+  sc->add_option("--jump", a->jump, "droplet: Laplace jump sigma / R drawn above the outside plateau");
+  sc->add_option("--run", a->run, "rayleigh-taylor: run directory for the particle plots");
+  sc->add_option("--times", a->times, "rayleigh-taylor: times of the particle plots (nearest snapshots)")->delimiter(',');
+  sc->add_option("--out", a->out, "output directory for the PNG files")->required();
+  sc->callback([&action, a] {
+    action = [a] {
+      auto need = [](const std::string& opt, const std::string& file) {
+        if (file.empty()) throw InputError(opt + ": required for this kind of plot");
+        if (!fs::is_regular_file(file)) throw InputError(opt + " " + file + ": no such file");
+      };
+      auto maybe = [&need](const std::string& opt, const std::string& file) {
+        if (!file.empty()) need(opt, file);
+      };
+      const char* env = std::getenv("MLPGR_PLOT_SCRIPT");
+      const std::string script = env != nullptr ? env : MLPGR_PLOT_SCRIPT_DEFAULT;
+      if (!fs::is_regular_file(script)) throw InputError(script + ": plot script not found (set MLPGR_PLOT_SCRIPT)");
+      std::string cmd = "/usr/bin/python3 " + quote(script) + " " + a->kind;
+      std::vector<fs::path> temporaries;
+      if (a->kind == "bubble") {
+        need("--metrics", a->metrics);
+        maybe("--reference", a->reference);
+        cmd += " --metrics " + quote(a->metrics);
+        if (!a->reference.empty()) cmd += " --reference " + quote(a->reference);
+      } else if (a->kind == "capillary-wave") {
+        need("--amplitude", a->amplitude);
+        maybe("--reference", a->reference);
+        cmd += " --amplitude " + quote(a->amplitude);
+        if (!a->reference.empty()) cmd += " --reference " + quote(a->reference);
+      } else if (a->kind == "droplet") {
+        need("--profile", a->profile);
+        maybe("--metrics", a->metrics);
+        cmd += " --profile " + quote(a->profile);
+        if (std::isfinite(a->jump)) cmd += " --jump " + std::to_string(a->jump);
+        if (!a->metrics.empty()) cmd += " --metrics " + quote(a->metrics);
+      } else {
+        need("--extremes", a->extremes);
+        cmd += " --extremes " + quote(a->extremes);
+        if (!a->times.empty()) {
+          if (a->run.empty()) throw InputError("--times: needs --run RUNDIR");
+          const RunDir run(a->run);
+          std::vector<std::size_t> which;
+          for (const double t : a->times) which.push_back(run.nearest(t));
+          fs::create_directories(a->out);
+          cmd += " --particles";
+          for (std::size_t k = 0; k < which.size(); ++k) {
+            const auto s = run.read(which[k]);
+            const fs::path tmp = fs::path(a->out) / (".particles_" + std::to_string(k) + ".csv");
+            std::ofstream f(tmp);
+            f << "x,y,phase\n";
+            f.precision(10);
+            for (std::size_t i = 0; i < s.size(); ++i) {
+              if (s.kind[i] == Kind::fluid) f << s.position[i].x() << ',' << s.position[i].y() << ',' << int(s.phase[i]) << '\n';
+            }
+            temporaries.push_back(tmp);
+            std::ostringstream spec = number_stream();
+            spec << s.header.time << '=' << tmp.string();
+            cmd += " " + quote(spec.str());
+          }
+        }
+      }
+      cmd += " --out " + quote(a->out);
+      const int status = std::system(cmd.c_str());
+      for (const auto& t : temporaries) fs::remove(t);
+      if (status != 0) throw InputError("plot: " + cmd + " failed (status " + std::to_string(status) + ")");
+    };
+  });
+}
+
 }  // namespace
 
 void add_file_commands(CLI::App& app, std::function<void()>& action) {
   add_vtk(app, action);
   add_compare(app, action);
+  add_plot(app, action);
 }
