@@ -9,6 +9,7 @@
 #include "mlpgr/errors.hpp"
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/pressure_equation.hpp"
+#include "mlpgr/remeshing.hpp"
 #include "mlpgr/shifting.hpp"
 #include "mlpgr/viscous.hpp"
 #include "mlpgr/wls.hpp"
@@ -400,6 +401,7 @@ const StepReport& Simulation::step(double max_dt) {
   state_.time += dt;
   state_.step += 1;
   state_.dt = dt;
+  if (spec_.method.remesh_interval > 0 && state_.step % spec_.method.remesh_interval == 0) remesh(state_, spec_);
   rep.timings.correction = wall_clock() - t0;
   rep.timings.total = wall_clock() - t_start;
   report_ = rep;

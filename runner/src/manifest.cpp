@@ -1071,6 +1071,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.centre_term = m.at("centre_term").get<std::string>() == "nodal" ? mlpgr::CentreTerm::nodal : mlpgr::CentreTerm::mls;
   spec.method.shifting = m.at("shifting").get<bool>();
   spec.method.shifting_coefficient = m.at("shifting_coefficient").get<double>();
+  spec.method.remesh_interval = m.at("remesh_interval").get<int>();
   spec.method.solver =
       m.at("solver").get<std::string>() == "umfpack" ? LinearSolverKind::umfpack : LinearSolverKind::bicgstab;
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();

@@ -585,6 +585,7 @@ TEST(ManifestResolve, DefaultsAreFilledAndMatchTheEngineDefaults) {
   EXPECT_EQ(r.spec.method.centre_term, m.centre_term);
   EXPECT_EQ(r.spec.method.shifting, m.shifting);
   EXPECT_EQ(r.spec.method.shifting_coefficient, m.shifting_coefficient);
+  EXPECT_EQ(r.spec.method.remesh_interval, m.remesh_interval);
   EXPECT_EQ(r.spec.method.solver, m.solver);
   EXPECT_EQ(r.spec.method.solver_tolerance, m.solver_tolerance);
   EXPECT_EQ(r.spec.method.solver_max_iterations, m.solver_max_iterations);

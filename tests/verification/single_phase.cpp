@@ -5,7 +5,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <numbers>
 
@@ -132,15 +131,20 @@ mlpgr::State taylor_green_state(const CaseSpec& c) {
 }  // namespace
 
 // 3 % on the decay rate at dx = L/64 up to half energy: issue 3's Taylor-Green verification.
-// Disabled because it fails: the Lagrangian particles near the four stagnation points compress
-// across the outflow separatrices and stretch along them (0.45 dx x 1.9 dx by t = 0.12, ~10:1 by
-// t = 0.44, the half-energy time). The SFDI gradient (now widened where ill-conditioned) and then
-// the quadratic MLS of the pressure rows lose the stretched direction and the run diverges at
-// t ~ 0.14. Fickian shifting does not help (it sees density gradients, not anisotropy); this needs
-// remeshing or an anisotropy-aware regularisation. Measured and reported on issue 3.
-TEST(TaylorGreen, DISABLED_KineticEnergyDecayRateWithinThreePercentAtRe100) {
+// Remeshing every 20 steps (the public MLPG_R code remeshes every 30): without it the Lagrangian
+// particles near the four stagnation points compress across the outflow lines and stretch along
+// them (0.45 dx x 1.9 dx by t = 0.12, about 10:1 by the half-energy time 0.44), the stencils lose the
+// stretched direction and the run diverges at t ~ 0.14 (measured; docs/method.md §6).
+// The error is first order in time: measured 2.99 % (nodal centre, BiCGSTAB) and 2.91 % (MLS centre,
+// UMFPACK) at the default viscous limit 0.125 dx^2/nu, 1.38 % at half of it, which is what runs here,
+// so that the check does not sit on its tolerance. The nodal centre term keeps this doubly periodic
+// system well conditioned for BiCGSTAB (5 iterations; the MLS centre needs UMFPACK here).
+TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   const double nu = 0.01;  // Re = U L / nu = 100 with U = L = 1
   CaseSpec c = taylor_green_case(1.0 / 64, nu);
+  c.method.remesh_interval = 20;
+  c.method.centre_term = mlpgr::CentreTerm::nodal;
+  c.time.viscous_factor = 0.0625;
   Simulation sim(c, taylor_green_state(c));
   const double e0 = sim.diagnostics().kinetic_energy;
   // Least-squares slope of ln E(t) until E has halved.

@@ -85,6 +85,7 @@ struct MethodOptions {
   CentreTerm centre_term = CentreTerm::mls;
   bool shifting = false;             ///< particle shifting (shifting.hpp), off by default
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
+  int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
   LinearSolverKind solver = LinearSolverKind::bicgstab;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
