@@ -71,6 +71,16 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
                      "implemented yet");
   }
   walls_ = classify_walls(state_.particles, spec_.domain, spec_.boundaries, spec_.spacing);
+  // The highest wall particle, leftmost among equals (walls never move).
+  const ParticleSet& p = state_.particles;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind[i] != Kind::wall) continue;
+    const auto r = static_cast<std::int64_t>(i);
+    if (reference_wall_ < 0 || p.position[i].y() > p.position[reference_wall_].y() ||
+        (p.position[i].y() == p.position[reference_wall_].y() && p.position[i].x() < p.position[reference_wall_].x())) {
+      reference_wall_ = r;
+    }
+  }
 }
 
 Diagnostics Simulation::diagnostics() const {
@@ -153,26 +163,8 @@ const StepReport& Simulation::step(double max_dt) {
   const std::int64_t nu = np + 1;
   const std::int64_t lambda_column = np;
   rep.unknowns = nu;
-  // Output level: p = 0 at the highest wall particle (leftmost among equals); without walls the
-  // mean nodal pressure is zero.
-  std::int64_t reference = -1;
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (P.kind[i] == Kind::dummy) continue;
-    if (reference < 0) {
-      reference = i;
-      continue;
-    }
-    const bool wi = P.kind[i] == Kind::wall, wr = P.kind[reference] == Kind::wall;
-    if (wi != wr) {
-      if (wi) reference = i;
-      continue;
-    }
-    if (wi) {
-      const Vec2 &a = P.position[i], &b = P.position[reference];
-      if (a.y() > b.y() || (a.y() == b.y() && a.x() < b.x())) reference = i;
-    }
-  }
-  if (reference >= 0 && P.kind[reference] != Kind::wall) reference = -1;
+  // Output level: p = 0 at the highest wall particle; without walls the mean nodal pressure is zero.
+  const std::int64_t reference = reference_wall_;
 
   std::vector<Row> rows(nu), centre_rows(np);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nu);

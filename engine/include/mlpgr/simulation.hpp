@@ -59,6 +59,7 @@ class Simulation {
   CaseSpec spec_;
   State state_;
   WallGeometry walls_;
+  std::int64_t reference_wall_ = -1;  ///< wall particle whose pressure is reported as 0 (-1: none)
   StepReport report_;
 };
 
