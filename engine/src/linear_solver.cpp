@@ -34,7 +34,8 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
   SolveReport report;
   equilibrate_rows(a, b);
   if (x.size() != b.size()) x = Eigen::VectorXd::Zero(b.size());
-  if (b.size() == 0) {
+  if (b.size() == 0 || b.isZero(0.0)) {  // the exact solution is 0; Krylov solvers would report junk counts
+    x.setZero();
     report.ok = true;
     return report;
   }
