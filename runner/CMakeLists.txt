@@ -1,7 +1,5 @@
 # The snapshot/checkpoint store (part 4 of the runner issue) lives in its own directory.
-if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/store/CMakeLists.txt")
-  add_subdirectory(store)
-endif()
+add_subdirectory(store)
 
 # The case schema is embedded in the runner at build time, so the programs never read docs/ at run
 # time: docs/case.schema.json becomes a raw string literal in a generated source file.
@@ -28,7 +26,7 @@ list(FILTER MLPGR_RUNNER_SOURCES EXCLUDE REGEX "/main\\.cpp$")
 add_library(mlpgr_runner_lib STATIC ${MLPGR_RUNNER_SOURCES} "${CMAKE_CURRENT_BINARY_DIR}/generated/case_schema.cpp")
 target_include_directories(mlpgr_runner_lib PUBLIC src)
 target_include_directories(mlpgr_runner_lib SYSTEM PRIVATE "${VALIJSON_INCLUDE_DIR}")
-target_link_libraries(mlpgr_runner_lib PUBLIC mlpgr_engine nlohmann_json::nlohmann_json)
+target_link_libraries(mlpgr_runner_lib PUBLIC mlpgr_engine mlpgr_store nlohmann_json::nlohmann_json)
 # valijson's inlined std::string code trips GCC 12's -Wrestrict false positive (GCC PR 105329).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(src/schema_validation.cpp PROPERTIES COMPILE_OPTIONS "-Wno-restrict")
@@ -39,11 +37,30 @@ target_link_libraries(mlpgr-runner PRIVATE mlpgr_runner_lib CLI11::CLI11)
 
 set(MLPGR_TEST_LIBS_runner mlpgr_runner_lib PARENT_SCOPE)
 
-# tests/runner/manifest.cpp also runs the built mlpgr-runner; make sure it exists when that test is
-# built. The test target is defined later (tests/), hence the deferred call at the end of the project.
+# tests/runner/manifest.cpp and run_*.cpp also run the built mlpgr-runner; make sure it exists when
+# those tests are built. The test targets are defined later (tests/), hence the deferred call at the
+# end of the project.
 function(_mlpgr_runner_test_dependencies)
-  if(TARGET test_runner_manifest)
-    add_dependencies(test_runner_manifest mlpgr-runner)
-  endif()
+  file(GLOB _runner_tests "${PROJECT_SOURCE_DIR}/tests/runner/manifest.cpp" "${PROJECT_SOURCE_DIR}/tests/runner/run_*.cpp")
+  foreach(_src IN LISTS _runner_tests)
+    get_filename_component(_name "${_src}" NAME_WE)
+    if(TARGET test_runner_${_name})
+      add_dependencies(test_runner_${_name} mlpgr-runner)
+    endif()
+  endforeach()
 endfunction()
 cmake_language(DEFER DIRECTORY "${PROJECT_SOURCE_DIR}" CALL _mlpgr_runner_test_dependencies)
+
+# libFuzzer target for the manifest loader (tests/fuzz/manifest.cpp), run by scripts/fuzz.sh; not
+# part of CI. It needs clang; scripts/fuzz.sh configures a separate build with
+# CMAKE_CXX_FLAGS=-fsanitize=fuzzer-no-link,address so that the libraries are instrumented too.
+option(MLPGR_FUZZ "Build the libFuzzer target fuzz_manifest (clang only)" OFF)
+if(MLPGR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MLPGR_FUZZ needs clang (configure with CXX=clang++ CC=clang)")
+  endif()
+  add_executable(fuzz_manifest "${PROJECT_SOURCE_DIR}/tests/fuzz/manifest.cpp")
+  target_link_libraries(fuzz_manifest PRIVATE mlpgr_runner_lib)
+  target_compile_options(fuzz_manifest PRIVATE -fsanitize=fuzzer,address)
+  target_link_options(fuzz_manifest PRIVATE -fsanitize=fuzzer,address)
+endif()
