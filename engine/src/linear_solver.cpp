@@ -3,6 +3,7 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/UmfPackSupport>
 #include <cmath>
+#include <cstdio>
 
 namespace mlpgr {
 
@@ -20,6 +21,12 @@ void equilibrate_rows(SparseMatrix& a, Eigen::VectorXd& b) {
     for (SparseMatrix::InnerIterator it(a, r); it; ++it) it.valueRef() *= s;
     b[r] *= s;
   }
+}
+
+std::string scientific(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3e", v);
+  return buf;
 }
 
 double relative_residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x) {
@@ -70,7 +77,7 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
     if (solver.info() != Eigen::Success) {
       report.residual = relative_residual(a, b, x);
       report.message = "BiCGSTAB did not converge in " + std::to_string(report.iterations) +
-                       " iterations (relative residual " + std::to_string(report.residual) + ")";
+                       " iterations (relative residual " + scientific(report.residual) + ")";
       return report;
     }
   }
@@ -82,7 +89,7 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
   // A direct solve is judged by a fixed bound: a larger residual means a (nearly) singular matrix.
   const double bound = options.kind == LinearSolverKind::umfpack ? 1e-6 : std::max(10.0 * options.tolerance, 1e-10);
   report.ok = report.residual <= bound;
-  if (!report.ok) report.message = "residual " + std::to_string(report.residual) + " above tolerance";
+  if (!report.ok) report.message = "relative residual " + scientific(report.residual) + " above the bound " + scientific(bound);
   return report;
 }
 

@@ -70,6 +70,14 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
     throw InputError("Simulation: this build steps one fluid only; the two-phase interface treatment is not "
                      "implemented yet");
   }
+  // A period shorter than twice the neighbour radius would let a particle meet another from both
+  // sides at once; the minimum image then drops one of the two and the stencils are wrong.
+  const double reach = 2.0 * (spec_.method.support_radius + spec_.method.subdomain_radius) * spec_.spacing;
+  const Vec2 length = spec_.domain.length();
+  if ((spec_.domain.periodic_x && !(length.x() > reach)) || (spec_.domain.periodic_y && !(length.y() > reach))) {
+    throw InputError("Simulation: a periodic extent must exceed 2 (support_radius + subdomain_radius) spacings = " +
+                     std::to_string(reach));
+  }
   walls_ = classify_walls(state_.particles, spec_.domain, spec_.boundaries, spec_.spacing);
   // The highest wall particle, leftmost among equals (walls never move).
   const ParticleSet& p = state_.particles;
@@ -300,7 +308,18 @@ const StepReport& Simulation::step(double max_dt) {
   so.kind = spec_.method.solver;
   so.tolerance = spec_.method.solver_tolerance;
   so.max_iterations = spec_.method.solver_max_iterations;
+  const Eigen::VectorXd guess = x;
   rep.solve = solve_linear(a, rhs, x, so);
+  if (!rep.solve.ok && so.kind == LinearSolverKind::bicgstab && spec_.method.solver_fallback) {
+    // BiCGSTAB/ILUT can break down on these non-symmetric systems (seen on coarse channels);
+    // the direct solver then decides, and the report says so.
+    const std::string why = rep.solve.message;
+    x = guess;
+    so.kind = LinearSolverKind::umfpack;
+    rep.solve = solve_linear(a, rhs, x, so);
+    rep.solve.fell_back = true;
+    rep.solve.message = "BiCGSTAB failed (" + why + "); " + (rep.solve.ok ? "solved with UMFPACK" : rep.solve.message);
+  }
   rep.timings.solve = wall_clock() - t0;
   if (!rep.solve.ok) throw NumericalError(where(state_, dt) + ": pressure solve failed: " + rep.solve.message);
 

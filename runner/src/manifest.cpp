@@ -558,6 +558,10 @@ bool parse_collect(std::string_view text, json& out, std::vector<ManifestIssue>&
     if (at != std::string::npos) what = what.substr(at + 2);
     issues.push_back({line_column(text, e.byte), "invalid JSON: " + what});
     return false;
+  } catch (const json::out_of_range&) {
+    // A number beyond the range of a double (e.g. 1e309); nlohmann gives no position for it.
+    issues.push_back({"", "invalid JSON: a number is too large to be represented (beyond 1.8e308)"});
+    return false;
   }
 }
 
@@ -884,6 +888,22 @@ void physics_issues(const json& doc, std::vector<ManifestIssue>& issues) {
                                                     "), got " + num(*dx)});
       }
     }
+    // A period shorter than twice the neighbour radius (support + sub-domain) would make a particle
+    // meet another one from both sides at once: the stencils are then wrong and the pressure solve
+    // breaks down (seen on a 4-column channel).
+    if (rs && ri) {
+      for (int a = 0; a < 2; ++a) {
+        const double needed = 2.0 * (*rs + *ri) * *dx;
+        if (periodic[a] && !(length[a] > needed * (1 + 1e-12))) {
+          small_enough = false;
+          issues.push_back({"/particles/spacing",
+                            "must leave more than 2 (support_radius + subdomain_radius) = " + num(2.0 * (*rs + *ri)) +
+                                " spacings across the periodic " + std::string(axis_name[a]) + " extent " +
+                                num(length[a]) + " (spacing < " + num(length[a] / (2.0 * (*rs + *ri))) + "), got " +
+                                num(*dx)});
+        }
+      }
+    }
     if (small_enough) {
       double ratio[2] = {length.x() / *dx, length.y() / *dx};
       if (ratio[0] * ratio[1] > kMaxParticles) {
@@ -1072,6 +1092,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.shifting = m.at("shifting").get<bool>();
   spec.method.shifting_coefficient = m.at("shifting_coefficient").get<double>();
   spec.method.remesh_interval = m.at("remesh_interval").get<int>();
+  spec.method.solver_fallback = m.at("solver_fallback").get<bool>();
   spec.method.solver =
       m.at("solver").get<std::string>() == "umfpack" ? LinearSolverKind::umfpack : LinearSolverKind::bicgstab;
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();
@@ -1393,7 +1414,14 @@ void apply_set(json& manifest, std::string_view assignment, const std::string& l
   const std::string key(assignment.substr(0, eq));
   const std::string text(assignment.substr(eq + 1));
   json value = json::parse(text, nullptr, false);
-  if (value.is_discarded()) value = text;
+  if (value.is_discarded()) {
+    value = text;
+    try {
+      (void)value.dump();  // nlohmann checks UTF-8 only when writing
+    } catch (const json::type_error&) {
+      throw ManifestError(label, {{"", "--set " + key + ": the value is not valid UTF-8"}});
+    }
+  }
   if (!manifest.is_object())
     throw ManifestError(label, {{"", "--set " + key + ": expected the manifest to be an object"}});
   if (auto issue = set_path(manifest, key, value, nullptr)) {

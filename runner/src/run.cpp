@@ -424,6 +424,7 @@ int Session::loop() {
       landed.time = rs_.t_end;
       sim_ = std::make_unique<Simulation>(spec, std::move(landed));
     }
+    if (rep.solve.fell_back) log_.file_only("step " + std::to_string(sim_->state().step) + ": " + rep.solve.message);
     history_->append(history_row(&rep));
     const State& now = sim_->state();
     const double slack = time_slack(now.dt);

@@ -322,6 +322,16 @@ std::vector<Malformed> malformed_cases() {
        {},
        "/domain/boundaries/right",
        "must be \"periodic\" because /domain/boundaries/left is"},
+      {"a periodic extent shorter than twice the neighbour radius",
+       [](json& m) {
+         m["domain"]["boundaries"]["left"] = "periodic";
+         m["domain"]["boundaries"]["right"] = "periodic";
+         m["particles"]["spacing"] = 0.2;  // 5 spacings across x = 1, 6 needed
+       },
+       nullptr,
+       {},
+       "/particles/spacing",
+       "spacings across the periodic x extent 1"},
       {"domain max below min",
        [](json& m) {
          m["domain"]["max"] = {-1.0, 2.0};
@@ -558,6 +568,32 @@ TEST(ManifestSyntax, LineAndColumnCountFromOne) {
   }
 }
 
+// The two findings of the manifest fuzzer (scripts/fuzz.sh): both used to escape as internal errors
+// (exit 1) instead of input errors (exit 2).
+TEST(ManifestSyntax, NumberBeyondDoubleRangeIsAnInputError) {
+  json m = base_manifest();
+  std::string text = m.dump();
+  const std::size_t at = text.find("\"spacing\":");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + 10, "1e309,\"x\":");  // "spacing":1e309,"x":<old value>
+  try {
+    (void)mlpgr::runner::load_case_text(text, "f.json");
+    FAIL() << "accepted 1e309";
+  } catch (const ManifestError& e) {
+    EXPECT_NE(std::string(e.what()).find("too large"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ManifestSet, InvalidUtf8ValueIsAnInputError) {
+  const std::vector<std::string> sets = {"name=\xff\xfe"};
+  try {
+    (void)mlpgr::runner::load_case_text(base_manifest().dump(), "f.json", sets);
+    FAIL() << "accepted invalid UTF-8";
+  } catch (const ManifestError& e) {
+    EXPECT_NE(std::string(e.what()).find("UTF-8"), std::string::npos) << e.what();
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Valid manifests
 
@@ -586,6 +622,7 @@ TEST(ManifestResolve, DefaultsAreFilledAndMatchTheEngineDefaults) {
   EXPECT_EQ(r.spec.method.shifting, m.shifting);
   EXPECT_EQ(r.spec.method.shifting_coefficient, m.shifting_coefficient);
   EXPECT_EQ(r.spec.method.remesh_interval, m.remesh_interval);
+  EXPECT_EQ(r.spec.method.solver_fallback, m.solver_fallback);
   EXPECT_EQ(r.spec.method.solver, m.solver);
   EXPECT_EQ(r.spec.method.solver_tolerance, m.solver_tolerance);
   EXPECT_EQ(r.spec.method.solver_max_iterations, m.solver_max_iterations);

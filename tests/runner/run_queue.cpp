@@ -91,6 +91,7 @@ TEST(QueueRun, AFailingJobIsMarkedFailedAndTheQueueGoesOn) {
   write_manifest(tmp / "a.json", channel("a-good", 0.01));
   json diverges = channel("b-fails", 0.01);
   diverges["method"]["solver_max_iterations"] = 1;  // one BiCGSTAB iteration: step 2 fails
+  diverges["method"]["solver_fallback"] = false;    // and UMFPACK does not rescue it
   diverges["method"]["solver_tolerance"] = 1e-15;
   write_manifest(tmp / "b.json", diverges);
   write_manifest(tmp / "c.json", channel("c-good", 0.02));

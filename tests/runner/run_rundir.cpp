@@ -265,7 +265,7 @@ TEST(Failure, ANumericalFailureExits3AndKeepsTheLastCheckpoint) {
   // (it is trivial from rest), the second is not, so the solver fails at step 2.
   const Result r =
       run({"run", case_file("poiseuille-channel").string(), "--out", out.string(), "--threads", "1", "--set",
-           "particles.spacing=0.05", "--set", "method.solver_max_iterations=1", "--set",
+           "particles.spacing=0.05", "--set", "method.solver_max_iterations=1", "--set", "method.solver_fallback=false", "--set",
            "method.solver_tolerance=1e-15", "--set", "output.checkpoint_interval_steps=1"});
   EXPECT_EQ(r.code, 3) << r.output;
   EXPECT_TRUE(contains(r.output, "numerical failure")) << r.output;

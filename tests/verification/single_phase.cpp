@@ -8,6 +8,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "mlpgr/errors.hpp"
 #include "mlpgr/simulation.hpp"
 
 namespace {
@@ -182,4 +183,43 @@ TEST(Determinism, OneAndTwoThreadsGiveIdenticalBytes) {
   EXPECT_EQ(0, std::memcmp(a.particles.velocity.data(), b.particles.velocity.data(), n * sizeof(Vec2)));
   EXPECT_EQ(0, std::memcmp(a.particles.pressure.data(), b.particles.pressure.data(), n * sizeof(double)));
   EXPECT_EQ(a.time, b.time);
+}
+
+// A failed BiCGSTAB solve is never accepted silently (issue 3): with the fallback on, the step is
+// solved by UMFPACK and reported; with it off, the step stops with a NumericalError. One BiCGSTAB
+// iteration is not enough once the flow has started.
+TEST(LinearSolve, FailedIterativeSolveFallsBackOrStops) {
+  const double h = 1.0, dx = h / 16;
+  CaseSpec c;
+  c.name = "coarse-channel";
+  c.domain.min = Vec2(0, 0);
+  c.domain.max = Vec2(8 * dx, h);
+  c.domain.periodic_x = true;
+  c.boundaries = {BoundaryType::periodic, BoundaryType::periodic, BoundaryType::no_slip, BoundaryType::no_slip};
+  c.spacing = dx;
+  c.gravity = Vec2(0.8, 0);
+  c.fluids.push_back({"oil", 1.0, 0.1});
+  fill_all(c);
+  c.method.solver_max_iterations = 1;
+  int fell_back = 0;
+  {
+    Simulation sim(c, Simulation::initial_state(c));
+    for (int s = 0; s < 20; ++s) {
+      const auto& r = sim.step();
+      ASSERT_TRUE(r.solve.ok);
+      if (r.solve.fell_back) {
+        ++fell_back;
+        EXPECT_NE(r.solve.message.find("solved with UMFPACK"), std::string::npos) << r.solve.message;
+      }
+    }
+  }
+  std::printf("coarse channel, 20 steps: %d solves fell back to UMFPACK\n", fell_back);
+  ASSERT_GT(fell_back, 0);
+  c.method.solver_fallback = false;
+  Simulation sim(c, Simulation::initial_state(c));
+  EXPECT_THROW(
+      {
+        for (int s = 0; s < 20; ++s) sim.step();
+      },
+      mlpgr::NumericalError);
 }

@@ -90,6 +90,7 @@ struct MethodOptions {
   LinearSolverKind solver = LinearSolverKind::bicgstab;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
   int solver_max_iterations = 2000;
+  bool solver_fallback = true;  ///< when BiCGSTAB fails, solve that step with UMFPACK (and log it)
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
   double interface_threshold = 0.05;  ///< normalised absolute density gradient threshold beta
   double curvature_radius = 3.5;      ///< curvature fit radius / dx (method-notes §7)
