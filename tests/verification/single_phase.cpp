@@ -138,8 +138,8 @@ mlpgr::State taylor_green_state(const CaseSpec& c) {
 // stretched direction and the run diverges at t ~ 0.14 (measured; docs/method.md §6).
 // The error is first order in time: measured 2.99 % (nodal centre, BiCGSTAB) and 2.91 % (MLS centre,
 // UMFPACK) at the default viscous limit 0.125 dx^2/nu, 1.38 % at half of it, which is what runs here,
-// so that the check does not sit on its tolerance. The nodal centre term keeps this doubly periodic
-// system well conditioned for BiCGSTAB (5 iterations; the MLS centre needs UMFPACK here).
+// so that the check does not sit on its tolerance. The nodal centre term (the default) keeps this
+// doubly periodic system well conditioned for BiCGSTAB (5 iterations; the MLS centre needs UMFPACK).
 TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   const double nu = 0.01;  // Re = U L / nu = 100 with U = L = 1
   CaseSpec c = taylor_green_case(1.0 / 64, nu);

@@ -82,7 +82,9 @@ struct MethodOptions {
   double support_radius = 2.5;    ///< MLS support r_s / dx
   double subdomain_radius = 0.5;  ///< MLPG_R sub-domain R_I / dx
   int quadrature_points = 8;      ///< N_q on the sub-domain circle
-  CentreTerm centre_term = CentreTerm::mls;
+  /// nodal by measurement: BiCGSTAB/ILUT converges in ~5 iterations where the MLS centre stalls
+  /// (doubly periodic Taylor-Green at 1/64, a 1e4-particle box); docs/method.md §2.
+  CentreTerm centre_term = CentreTerm::nodal;
   bool shifting = false;             ///< particle shifting (shifting.hpp), off by default
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
