@@ -72,9 +72,10 @@ TEST(HydrostaticTank, PressureWithinOnePercentAndAtRestAfter1000Steps) {
   EXPECT_LT(speed, 1e-6 * std::sqrt(g * h));
 }
 
-// 1 % of the parabola at dx = H/40: "single-phase channel", ../shared/spec/validation.md.
-TEST(GravityDrivenChannel, SteadyProfileWithinOnePercentOfParabolaAtH40) {
-  const double h = 1.0, dx = h / 40, nu = 0.1, g = 0.8;  // u_max = g H^2 / (8 nu) = 1
+namespace {
+
+/// Gravity-driven flow between no-slip walls y = 0 and y = h, periodic in x over 8 spacings.
+CaseSpec channel_case(double h, double dx, double nu, double g) {
   CaseSpec c;
   c.name = "channel";
   c.domain.min = Vec2(0, 0);
@@ -85,6 +86,15 @@ TEST(GravityDrivenChannel, SteadyProfileWithinOnePercentOfParabolaAtH40) {
   c.gravity = Vec2(g, 0);
   c.fluids.push_back({"oil", 1.0, nu});
   fill_all(c);
+  return c;
+}
+
+}  // namespace
+
+// 1 % of the parabola at dx = H/40: "single-phase channel", ../shared/spec/validation.md.
+TEST(GravityDrivenChannel, SteadyProfileWithinOnePercentOfParabolaAtH40) {
+  const double h = 1.0, dx = h / 40, nu = 0.1, g = 0.8;  // u_max = g H^2 / (8 nu) = 1
+  CaseSpec c = channel_case(h, dx, nu, g);
   c.time.end = 8.0;  // slowest mode decays as exp(-pi^2 nu t / H^2): 4e-4 at t = 8
   Simulation sim(c, Simulation::initial_state(c));
   while (sim.state().time < c.time.end - 1e-12) sim.step(c.time.end - sim.state().time);
@@ -189,17 +199,7 @@ TEST(Determinism, OneAndTwoThreadsGiveIdenticalBytes) {
 // solved by UMFPACK and reported; with it off, the step stops with a NumericalError. One BiCGSTAB
 // iteration is not enough once the flow has started.
 TEST(LinearSolve, FailedIterativeSolveFallsBackOrStops) {
-  const double h = 1.0, dx = h / 16;
-  CaseSpec c;
-  c.name = "coarse-channel";
-  c.domain.min = Vec2(0, 0);
-  c.domain.max = Vec2(8 * dx, h);
-  c.domain.periodic_x = true;
-  c.boundaries = {BoundaryType::periodic, BoundaryType::periodic, BoundaryType::no_slip, BoundaryType::no_slip};
-  c.spacing = dx;
-  c.gravity = Vec2(0.8, 0);
-  c.fluids.push_back({"oil", 1.0, 0.1});
-  fill_all(c);
+  CaseSpec c = channel_case(1.0, 1.0 / 16, 0.1, 0.8);
   c.method.solver_max_iterations = 1;
   int fell_back = 0;
   {
