@@ -1,0 +1,158 @@
+// Per-step wall time of Simulation::step (the projection method of seed Eqs. 3-6 with the MLPG_R
+// pressure equation) on a realistic single-phase case, for issue 3's "Performance" section:
+// N ~ 1e3, 1e4, 1e5 fluid particles on 1 and 2 OpenMP threads, with the pressure solver as the
+// third argument (benchmark arguments {N, threads, solver}; solver 0 = BiCGSTAB + ILUT, the
+// default, here without its UMFPACK fallback so that its own cost and failures show; 1 = UMFPACK).
+//
+// Case: the unit box [0,1]^2 with no-slip walls on all four sides, one fluid (rho = 1, mu = 1e-3)
+// under gravity g = (0, -9.81), started with the divergence-free vortex
+//   u = sin(pi x) cos(pi y), v = -cos(pi x) sin(pi y)
+// (Taylor & Green 1937 with wavelength 2), which has zero normal velocity on every side of the box,
+// so the pressure solve has a real dynamic part on top of the hydrostatic one. The spacing is
+// dx = 1 / (side + 1) with side = round(sqrt(N)): the walled lattice then holds side^2 fluid
+// particles (1024, 10 000, 99 856). Time step from the default limits (CFL 0.25 with |u|max = 1
+// dominates at all three N).
+//
+// Each size is built once and advanced kWarmupSteps steps with UMFPACK (robust at every N, and it
+// leaves an exact previous pressure as the iterative solver's warm start); each benchmark run
+// copies that state, sets the thread count and solver, takes one more untimed step, then times
+// `iterations` further steps. A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
+// with the engine's message instead of aborting the run.
+//
+// Counters (means per step, ms): neighbours, viscous, assembly, solve, correction, rest = total -
+// the parts; also iterations (BiCGSTAB iterations per step, 0 for UMFPACK), particles (fluid),
+// unknowns, threads.
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <cmath>
+#include <cstdint>
+#include <exception>
+#include <map>
+#include <memory>
+
+#include "mlpgr/simulation.hpp"
+
+namespace {
+
+using mlpgr::CaseSpec;
+using mlpgr::Simulation;
+using mlpgr::Vec2;
+
+constexpr int kWarmupSteps = 3;
+
+CaseSpec vortex_box(std::int64_t target_fluid_particles) {
+  const auto side = static_cast<int>(std::llround(std::sqrt(static_cast<double>(target_fluid_particles))));
+  CaseSpec c;
+  c.name = "bench-vortex-box";
+  c.domain.min = Vec2(0, 0);
+  c.domain.max = Vec2(1, 1);
+  c.spacing = 1.0 / (side + 1);
+  c.gravity = Vec2(0, -9.81);
+  c.fluids.push_back({"fluid", 1.0, 1e-3});
+  mlpgr::FillEntry e;
+  e.fluid = 0;
+  e.region = mlpgr::BoxRegion{c.domain.min, c.domain.max};
+  e.taylor_green = mlpgr::TaylorGreenVelocity{1.0, 2.0, Vec2(0, 0)};  // k = pi
+  c.fill.push_back(e);
+  c.time.end = 1e9;
+  return c;
+}
+
+struct Prepared {
+  CaseSpec spec;
+  mlpgr::State state;
+  std::int64_t fluid_particles = 0;
+};
+
+/// The case of size N after kWarmupSteps UMFPACK steps, built once per N (on 2 threads; the steps
+/// do not depend on the thread count).
+const Prepared& prepared(std::int64_t n) {
+  static std::map<std::int64_t, std::unique_ptr<Prepared>> cache;
+  auto& slot = cache[n];
+  if (!slot) {
+    omp_set_num_threads(2);
+    auto p = std::make_unique<Prepared>();
+    p->spec = vortex_box(n);
+    p->spec.method.solver = mlpgr::LinearSolverKind::umfpack;
+    Simulation sim(p->spec, Simulation::initial_state(p->spec));
+    for (int s = 0; s < kWarmupSteps; ++s) sim.step();
+    p->state = sim.state();
+    p->fluid_particles = sim.diagnostics().particles_per_fluid.at(0);
+    slot = std::move(p);
+  }
+  return *slot;
+}
+
+void BM_Step(benchmark::State& state) {
+  const std::int64_t n = state.range(0);
+  const int threads = static_cast<int>(state.range(1));
+  const Prepared& p = prepared(n);
+  CaseSpec spec = p.spec;
+  spec.method.solver = state.range(2) == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;
+  // With the fallback a failed BiCGSTAB step would cost its 2000 iterations plus a UMFPACK solve
+  // and still count as a success; without it the failure is reported (SkipWithError below).
+  spec.method.solver_fallback = false;
+  omp_set_num_threads(threads);
+  Simulation sim(spec, p.state);
+  try {
+    sim.step();  // untimed: thread pool, allocator and warm start at this thread count and solver
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());  // the loop below is then not entered
+  }
+
+  double neighbours = 0, viscous = 0, assembly = 0, solve = 0, correction = 0, rest = 0, total = 0;
+  double iterations = 0;
+  std::int64_t unknowns = 0;
+  for (auto _ : state) {
+    const mlpgr::StepReport* r = nullptr;
+    try {
+      r = &sim.step();
+    } catch (const std::exception& e) {
+      state.SkipWithError(e.what());
+      break;
+    }
+    const auto& t = r->timings;
+    neighbours += t.neighbours;
+    viscous += t.viscous;
+    assembly += t.assembly;
+    solve += t.solve;
+    correction += t.correction;
+    rest += t.total - (t.neighbours + t.viscous + t.assembly + t.solve + t.correction);
+    total += t.total;
+    iterations += r->solve.iterations;
+    unknowns = r->unknowns;
+  }
+  if (state.error_occurred()) return;
+  const auto avg_ms = [](double seconds) { return benchmark::Counter(1e3 * seconds, benchmark::Counter::kAvgIterations); };
+  state.counters["neighbours_ms"] = avg_ms(neighbours);
+  state.counters["viscous_ms"] = avg_ms(viscous);
+  state.counters["assembly_ms"] = avg_ms(assembly);
+  state.counters["solve_ms"] = avg_ms(solve);
+  state.counters["correction_ms"] = avg_ms(correction);
+  state.counters["rest_ms"] = avg_ms(rest);
+  state.counters["total_ms"] = avg_ms(total);
+  state.counters["iterations"] = benchmark::Counter(iterations, benchmark::Counter::kAvgIterations);
+  state.counters["particles"] = static_cast<double>(p.fluid_particles);
+  state.counters["unknowns"] = static_cast<double>(unknowns);
+  state.counters["threads"] = threads;
+}
+
+// Fixed step counts keep the whole run to a few minutes (a UMFPACK step at 1e5 takes ~10 s), and
+// keep every timed step before the time (t ~ 0.25, step 38 at N = 1e3) at which the Lagrangian
+// particles have left the corners of the stagnation-point flow so thin that a wall particle's
+// Neumann stencil becomes singular (NumericalError). Steps from t = 0: kWarmupSteps + 1 + iterations.
+// BiCGSTAB + ILUT does not converge at N = 1e4 (the residual grows; measured when this was written),
+// so it runs at 1e3 on both thread counts and at 1e4 on one (to show the failure, ~40 s); 1e5 would
+// spend minutes reaching the 2000-iteration limit.
+void sizes(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"N", "threads", "solver"})->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+BENCHMARK(BM_Step)->Apply(sizes)->Args({1'000, 1, 1})->Args({1'000, 2, 1})->Args({1'000, 1, 0})->Args({1'000, 2, 0})->Iterations(20);
+BENCHMARK(BM_Step)->Apply(sizes)->Args({10'000, 1, 1})->Args({10'000, 2, 1})->Iterations(8);
+BENCHMARK(BM_Step)->Apply(sizes)->Args({10'000, 1, 0})->Iterations(8);
+BENCHMARK(BM_Step)->Apply(sizes)->Args({100'000, 1, 1})->Args({100'000, 2, 1})->Iterations(3);
+
+}  // namespace
+
+BENCHMARK_MAIN();
