@@ -1,12 +1,15 @@
 #include "mlpgr/simulation.hpp"
 
 #include <algorithm>
+#include <array>
+#include <limits>
 #include <chrono>
 #include <cmath>
 #include <sstream>
 #include <utility>
 
 #include "mlpgr/errors.hpp"
+#include "mlpgr/interface.hpp"
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/pressure_equation.hpp"
 #include "mlpgr/remeshing.hpp"
@@ -66,9 +69,16 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
     if (ph >= spec_.fluids.size()) throw InputError("Simulation: particle phase outside the fluid list");
     if (state_.particles.kind[i] == Kind::fluid) used[ph] = 1;
   }
+  if (spec_.fluids.size() > 2) {
+    throw InputError("Simulation: at most two fluids (the interface treatment is two-phase), got " +
+                     std::to_string(spec_.fluids.size()));
+  }
   if (std::count(used.begin(), used.end(), 1) > 1) {
-    throw InputError("Simulation: this build steps one fluid only; the two-phase interface treatment is not "
-                     "implemented yet");
+    // Both are one-phase tools: remeshing would interpolate across the interface, and shifting
+    // with the other phase left out of the concentration gradient pushes interface particles
+    // across it.
+    if (spec_.method.remesh_interval > 0) throw InputError("Simulation: remeshing works with one fluid only");
+    if (spec_.method.shifting) throw InputError("Simulation: particle shifting works with one fluid only");
   }
   // A period shorter than twice the neighbour radius would let a particle meet another from both
   // sides at once; the minimum image then drops one of the two and the stencils are wrong.
@@ -110,20 +120,51 @@ Diagnostics Simulation::diagnostics() const {
 const StepReport& Simulation::step(double max_dt) {
   const double t_start = wall_clock();
   StepReport rep;
-  const ParticleSet& P = state_.particles;
   const Domain& domain = spec_.domain;
-  const std::int64_t n = static_cast<std::int64_t>(P.size());
+  const std::int64_t n = static_cast<std::int64_t>(state_.particles.size());
   const double dx = spec_.spacing;
   const double rs = spec_.method.support_radius * dx;
   const double ri = spec_.method.subdomain_radius * dx;
   const double rg = spec_.method.gradient_radius * dx;
+  const int phases = static_cast<int>(spec_.fluids.size());
+  const bool high_viscosity = spec_.method.jump_condition == JumpCondition::high_viscosity;
 
   // 1. Neighbours within the MLS support of every quadrature point: r_s + R_I.
   double t0 = wall_clock();
-  const NeighbourList nb = find_neighbours(P.position, domain, rs + ri);
+  const NeighbourList nb = find_neighbours(state_.particles.position, domain, rs + ri);
   rep.timings.neighbours = wall_clock() - t0;
 
-  // 2. Time step.
+  // 2. Interface (two fluids): the phase of each wall particle is that of its nearest fluid
+  //    neighbour (dummies follow their wall particle), interface particles are flagged
+  //    (interface.hpp), and their normal and curvature fitted. The working copy keeps the state
+  //    untouched if the step fails.
+  t0 = wall_clock();
+  ParticleSet cur = state_.particles;
+  const ParticleSet& P = cur;
+  InterfaceGeometry geometry;
+  if (phases == 2) {
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (cur.kind[i] != Kind::wall) continue;
+      double best = std::numeric_limits<double>::infinity();
+      for (std::int32_t j : nb.of(i)) {
+        if (cur.kind[j] != Kind::fluid) continue;
+        const double d2 = domain.delta(cur.position[i], cur.position[j]).squaredNorm();
+        if (d2 < best) {
+          best = d2;
+          cur.phase[i] = cur.phase[j];
+        }
+      }
+    }
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (cur.kind[i] == Kind::dummy) cur.phase[i] = cur.phase[walls_.anchor[i]];
+    }
+    identify_interface(cur, domain, nb, spec_.fluids, dx, spec_.method.interface_radius * dx,
+                       spec_.method.interface_threshold, interface_layer_phase(spec_.fluids));
+    geometry = interface_geometry(cur, domain, nb, spec_.method.curvature_radius * dx);
+  }
+  rep.timings.interface = wall_clock() - t0;
+
+  // 3. Time step.
   double max_speed = 0.0;
   for (std::int64_t i = 0; i < n; ++i) {
     if (P.kind[i] == Kind::fluid) max_speed = std::max(max_speed, P.velocity[i].norm());
@@ -132,35 +173,100 @@ const StepReport& Simulation::step(double max_dt) {
   const double dt = rep.dt.chosen;
   if (!(dt > 0.0)) throw NumericalError(where(state_, dt) + ": time step is not positive");
 
-  // 3. Intermediate velocity, seed Eq. (3) without gravity: u* = u^n + dt nu lap u^n. Gravity is
+  // 4. Intermediate velocity, seed Eq. (3) without gravity: u* = u^n + dt nu lap u^n. Gravity is
   //    added in the correction; since div g = 0 the PPE is unchanged and the wall Neumann condition
-  //    on the total pressure is n . grad p = rho g . n (method-notes §1, §3.6).
+  //    on the total pressure is n . grad p = rho g . n (method-notes §1, §3.6). At interface
+  //    particles the one-sided derivatives of both phases are kept for the jump conditions:
+  //    lap_side[i][a] = lap u_a, grad_side[i][a] = (grad u)_a.
   t0 = wall_clock();
   std::vector<Vec2> lap_u(n);
   velocity_laplacian(P, domain, nb, rs, lap_u);
+  std::vector<std::array<Vec2, 2>> lap_side;
+  std::vector<std::array<Mat2, 2>> grad_side;
+  std::int64_t one_sided_fallbacks = 0;
+  if (phases == 2) {
+    lap_side.assign(n, {Vec2::Zero(), Vec2::Zero()});
+    grad_side.assign(n, {Mat2::Zero(), Mat2::Zero()});
+#pragma omp parallel reduction(+ : one_sided_fallbacks)
+    {
+      VelocityScratch scratch;
+#pragma omp for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) {
+        if (!P.is_interface(i)) continue;
+        for (int a = 0; a < 2; ++a) {
+          // Too few particles of phase a on this side (a thin filament, an isolated particle):
+          // both sides take the two-phase stencil, i.e. no jump from this particle's velocity.
+          if (!velocity_derivatives(P, domain, nb.of(i), i, a, rs, scratch, grad_side[i][a], lap_side[i][a])) {
+            ++one_sided_fallbacks;
+            velocity_derivatives(P, domain, nb.of(i), i, -1, rs, scratch, grad_side[i][a], lap_side[i][a]);
+          }
+        }
+      }
+    }
+  }
   std::vector<Vec2> u_star(n);
   for (std::int64_t i = 0; i < n; ++i) {
-    const Fluid& f = spec_.fluids[P.phase[i]];
     u_star[i] = P.velocity[i];
-    if (P.kind[i] == Kind::fluid) u_star[i] += dt * (f.viscosity / f.density) * lap_u[i];
+    if (P.kind[i] != Kind::fluid) continue;
+    if (phases == 2 && P.is_interface(i) && !high_viscosity) {
+      // Low-viscosity condition (seed §3.1, Zhou et al. 2017): the averaged viscous force.
+      const double nu0 = spec_.fluids[0].viscosity / spec_.fluids[0].density;
+      const double nu1 = spec_.fluids[1].viscosity / spec_.fluids[1].density;
+      u_star[i] += dt * 0.5 * (nu0 * lap_side[i][0] + nu1 * lap_side[i][1]);
+    } else {
+      const Fluid& f = spec_.fluids[P.phase[i]];
+      u_star[i] += dt * (f.viscosity / f.density) * lap_u[i];
+    }
   }
   rep.timings.viscous = wall_clock() - t0;
 
-  // 4. Unknowns: one nodal pressure per fluid and wall particle; dummy pressures are tied to
-  //    their anchor wall particle, p_d = p_w + rho g . (x_d - x_w).
+  // 5. Unknowns ("slots"): one pressure per fluid and wall particle for its own phase, and one more
+  //    for the other phase at interface particles (method-notes §5.4) and at contact points, the
+  //    wall particles of the interface layer's phase within the interface radius of the other
+  //    fluid, where the interface meets a wall: there p_0 - p_1 = 0 (no tension or normal viscous
+  //    stress at walls). Dummy pressures are tied to their anchor wall particle,
+  //    p_d = p_w + rho_a g . (x_d - x_w), in the anchor's slot of the same phase a; a dummy whose
+  //    anchor has no phase-a pressure is not in phase a's stencils. (A Neumann row for the second
+  //    pressure of every wall particle near both fluids left that pressure nearly undetermined:
+  //    errors of 1e-2 on the hydrostatic two-layer case.)
   t0 = wall_clock();
-  std::vector<std::int64_t> column(n, -1);
+  const int layer_phase = interface_layer_phase(spec_.fluids);
+  const double rc = spec_.method.interface_radius * dx;
+  std::vector<std::array<std::int64_t, 2>> slot(n, {-1, -1});
   std::vector<std::int64_t> particle_of;
-  std::vector<double> dummy_offset(n, 0.0);
+  std::vector<int> phase_of;
   for (std::int64_t i = 0; i < n; ++i) {
-    if (P.kind[i] == Kind::dummy) {
-      const std::int32_t w = walls_.anchor[i];
-      dummy_offset[i] = spec_.fluids[P.phase[w]].density * spec_.gravity.dot(domain.delta(P.position[w], P.position[i]));
-    } else {
-      column[i] = static_cast<std::int64_t>(particle_of.size());
+    if (P.kind[i] == Kind::dummy) continue;
+    const int own = P.phase[i];
+    slot[i][own] = static_cast<std::int64_t>(particle_of.size());
+    particle_of.push_back(i);
+    phase_of.push_back(own);
+    bool other = false;
+    if (phases == 2 && P.kind[i] == Kind::fluid) other = P.is_interface(i);
+    if (phases == 2 && P.kind[i] == Kind::wall && own == layer_phase) {
+      // A contact point: a wall particle of the interface layer's phase next to the other fluid.
+      for (std::int32_t j : nb.of(i)) {
+        other = other || (P.kind[j] == Kind::fluid && P.phase[j] != own &&
+                          domain.delta(P.position[i], P.position[j]).squaredNorm() < rc * rc);
+      }
+    }
+    if (other) {
+      slot[i][1 - own] = static_cast<std::int64_t>(particle_of.size());
       particle_of.push_back(i);
+      phase_of.push_back(1 - own);
     }
   }
+  // Where phase a's pressure at particle j lives: its column and a constant (dummies).
+  struct Ref {
+    std::int64_t column = -1;
+    double offset = 0.0;
+  };
+  const auto ref = [&](std::int32_t j, int a) -> Ref {
+    if (P.kind[j] != Kind::dummy) return {slot[j][a], 0.0};
+    const std::int32_t w = walls_.anchor[j];
+    if (slot[w][a] < 0) return {};
+    return {slot[w][a], spec_.fluids[a].density * spec_.gravity.dot(domain.delta(P.position[w], P.position[j]))};
+  };
   const std::int64_t np = static_cast<std::int64_t>(particle_of.size());
   // With only Neumann and periodic conditions the operator has the constants as null space (its
   // rows sum to zero), and the discrete right side is compatible only up to truncation error.
@@ -168,6 +274,7 @@ const StepReport& Simulation::step(double max_dt) {
   // (seen on the Taylor-Green vortex). Instead the system is bordered: one more unknown lambda, a
   // uniform source added to every MLPG_R row, and one more row fixing the mean nodal pressure:
   //   L p - (R_I^2/4) lambda = b,   (1/N) sum p = 0.
+  // The interface rows (seed Eqs. 20-21) are invariant under p -> p + c as well.
   const std::int64_t nu = np + 1;
   const std::int64_t lambda_column = np;
   rep.unknowns = nu;
@@ -178,23 +285,39 @@ const StepReport& Simulation::step(double max_dt) {
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nu);
   std::vector<double> centre_const(np, 0.0);
   MlpgrGeometry geo{rs, ri, spec_.method.quadrature_points, MlsOptions{}, spec_.method.centre_term};
+  MlsOptions linear_mls;
+  linear_mls.highest = MlsBasis::linear;
+  const double sigma = spec_.surface_tension;
   std::int64_t fallback_rows = 0;
-  bool neumann_failed = false;
-  std::int64_t neumann_failed_id = -1;
+  std::int64_t failed_id = -1;
+  std::string failed_what;
 
 #pragma omp parallel reduction(+ : fallback_rows)
   {
     MlpgrScratch scratch;
-    std::vector<double> lhs, centre;
+    std::vector<double> lhs, centre, phi;
     std::vector<Vec2> flux, offsets, grad;
     std::vector<std::int32_t> nodes;
+    const auto fail = [&](std::int64_t id, const char* what) {
+#pragma omp critical
+      {
+        if (failed_id < 0 || id < failed_id) {
+          failed_id = id;
+          failed_what = what;
+        }
+      }
+    };
 #pragma omp for schedule(dynamic, 64)
     for (std::int64_t r = 0; r < np; ++r) {
       const std::int64_t i = particle_of[r];
-      const Fluid& f = spec_.fluids[P.phase[i]];
+      const int a = phase_of[r];
+      const double rho = spec_.fluids[a].density;
+      // Stencil of phase a: the particle itself, then every neighbour that has a phase-a pressure.
       nodes.clear();
       nodes.push_back(static_cast<std::int32_t>(i));
-      for (std::int32_t j : nb.of(i)) nodes.push_back(j);
+      for (std::int32_t j : nb.of(i)) {
+        if (ref(j, a).column >= 0) nodes.push_back(j);
+      }
       const std::size_t m = nodes.size();
       lhs.resize(m);
       centre.resize(m);
@@ -203,79 +326,132 @@ const StepReport& Simulation::step(double max_dt) {
       Row& crow = centre_rows[r];
       row.clear();
       crow.clear();
-      if (P.kind[i] == Kind::fluid) {
-        const MlsBasis worst = mlpgr_row(P.position[i], P.position, domain, nodes, geo, scratch, lhs, centre, flux);
-        if (worst != MlsBasis::quadratic) ++fallback_rows;
-        double b = 0.0;
-        for (std::size_t k = 0; k < m; ++k) b += flux[k].dot(u_star[nodes[k]]);
-        b *= f.density * ri / (2.0 * dt);
-        for (std::size_t k = 0; k < m; ++k) {
-          const std::int32_t j = nodes[k];
-          if (lhs[k] != 0.0) {
-            if (column[j] >= 0) {
-              row.emplace_back(column[j], lhs[k]);
-            } else {
-              row.emplace_back(column[walls_.anchor[j]], lhs[k]);
-              b -= lhs[k] * dummy_offset[j];
-            }
-          }
-        }
-        rhs[r] = b;
-        row.emplace_back(lambda_column, -0.25 * ri * ri);
-      } else {
-        // Wall particle: Neumann row n . grad p = rho g . n with the one-sided quadratic
-        // least-squares gradient over fluid and wall neighbours (SFDI if that is singular).
+      bool identity_centre = false;
+      if (P.kind[i] == Kind::fluid && P.is_interface(i)) {
+        // Interface particle, seed Eqs. (20) (a = 1, "k") and (21) (a = 0, "l"), method-notes §5.3:
+        //   W p_a(r0) - sum_j Phi_j p_j / rho_j = -F_r' - F_v -/+ F_n,
+        // with linear MLS shape functions over the neighbours of both phases (not r0 itself),
+        // each entering with its own-phase pressure.
         offsets.clear();
-        std::vector<std::int32_t>& used = scratch.nodes;
-        used.clear();
+        scratch.nodes.clear();
         for (std::int32_t j : nb.of(i)) {
           if (P.kind[j] == Kind::dummy) continue;
           const Vec2 d = domain.delta(P.position[i], P.position[j]);
           if (d.squaredNorm() >= rs * rs) continue;
           offsets.push_back(d);
-          used.push_back(j);
+          scratch.nodes.push_back(j);
         }
-        grad.resize(offsets.size());
-        bool ok = wls_quadratic(offsets, rs, grad, {});
-        if (!ok) ok = sfdi_gradient(offsets, rs, grad);
-        if (!ok) {
-#pragma omp critical
-          {
-            if (!neumann_failed || P.id[i] < neumann_failed_id) neumann_failed_id = P.id[i];
-            neumann_failed = true;
+        phi.resize(offsets.size());
+        const MlsReport mr = mls_shape(offsets, rs, linear_mls, phi);
+        if (mr.basis == MlsBasis::none) {
+          fail(P.id[i], "interface particle without neighbours");
+          continue;
+        }
+        if (mr.basis != MlsBasis::linear) ++fallback_rows;
+        double s_side[2] = {0.0, 0.0};
+        Vec2 d_side[2] = {Vec2::Zero(), Vec2::Zero()};
+        double w_sum = 0.0;
+        for (std::size_t k = 0; k < offsets.size(); ++k) {
+          const std::int32_t j = scratch.nodes[k];
+          const int b = P.phase[j];
+          s_side[b] += phi[k];
+          d_side[b] += phi[k] * offsets[k];
+          const double c = phi[k] / spec_.fluids[b].density;
+          row.emplace_back(slot[j][b], -c);
+        }
+        for (int b = 0; b < 2; ++b) w_sum += s_side[b] / spec_.fluids[b].density;
+        row.emplace_back(r, w_sum);
+        // F_r' = (g - F_u) . (D_l + D_k), F_u lagged one step (seed).
+        const double f_r = (spec_.gravity - state_.acceleration[i]).dot(d_side[0] + d_side[1]);
+        double f_v = 0.0, jump = 0.0;
+        const Vec2& nrm = geometry.normal[i];
+        if (high_viscosity) {
+          for (int b = 0; b < 2; ++b) {
+            const Fluid& fb = spec_.fluids[b];
+            f_v += (fb.viscosity / fb.density) * lap_side[i][b].dot(d_side[b]);
+            // tau_b,n = 2 mu_b n . (grad u)_b . n
+            const double tau = 2.0 * fb.viscosity * nrm.dot(grad_side[i][b] * nrm);
+            jump += b == 0 ? tau : -tau;
           }
         }
-        const Vec2& nrm = walls_.normal[i];
-        double diag = 0.0;
-        for (std::size_t k = 0; k < used.size(); ++k) {
-          const double c = grad[k].dot(nrm);
-          row.emplace_back(column[used[k]], c);
-          diag -= c;
+        jump += sigma * geometry.kappa[i];  // J = p_0 - p_1
+        const double f_n = a == 1 ? -jump * s_side[0] / spec_.fluids[0].density
+                                  : jump * s_side[1] / spec_.fluids[1].density;
+        rhs[r] = -f_r - f_v + f_n;
+        identity_centre = true;
+      } else if (P.kind[i] == Kind::fluid) {
+        const MlsBasis worst = mlpgr_row(P.position[i], P.position, domain, nodes, geo, scratch, lhs, centre, flux);
+        if (worst != MlsBasis::quadratic) ++fallback_rows;
+        double b = 0.0;
+        for (std::size_t k = 0; k < m; ++k) b += flux[k].dot(u_star[nodes[k]]);
+        b *= rho * ri / (2.0 * dt);
+        for (std::size_t k = 0; k < m; ++k) {
+          if (lhs[k] == 0.0) continue;
+          const Ref q = ref(nodes[k], a);
+          row.emplace_back(q.column, lhs[k]);
+          b -= lhs[k] * q.offset;
         }
-        row.emplace_back(column[i], diag);
-        rhs[r] = f.density * spec_.gravity.dot(nrm);
-        mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
-      }
-      // Centre shape functions: the physical pressure p_i = p^h(x_i) after the solve.
-      double cc = 0.0;
-      for (std::size_t k = 0; k < m; ++k) {
-        const std::int32_t j = nodes[k];
-        if (centre[k] == 0.0) continue;
-        if (column[j] >= 0) {
-          crow.emplace_back(column[j], centre[k]);
+        rhs[r] = b;
+        row.emplace_back(lambda_column, -0.25 * ri * ri);
+      } else {
+        if (a != P.phase[i]) {
+          // Contact point (a wall particle's second pressure): p_0 - p_1 = 0.
+          row.emplace_back(r, 1.0);
+          row.emplace_back(slot[i][P.phase[i]], -1.0);
+          identity_centre = true;
         } else {
-          crow.emplace_back(column[walls_.anchor[j]], centre[k]);
-          cc += centre[k] * dummy_offset[j];
+          // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
+          // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
+          offsets.clear();
+          std::vector<std::int32_t>& used = scratch.nodes;
+          used.clear();
+          for (std::size_t k = 1; k < m; ++k) {
+            const std::int32_t j = nodes[k];
+            if (P.kind[j] == Kind::dummy) continue;
+            const Vec2 d = domain.delta(P.position[i], P.position[j]);
+            if (d.squaredNorm() >= rs * rs) continue;
+            offsets.push_back(d);
+            used.push_back(j);
+          }
+          grad.resize(offsets.size());
+          bool ok = wls_quadratic(offsets, rs, grad, {});
+          if (!ok) ok = sfdi_gradient(offsets, rs, grad);
+          if (!ok) {
+            fail(P.id[i], "singular Neumann stencil at wall particle");
+            continue;
+          }
+          const Vec2& nrm = walls_.normal[i];
+          double diag = 0.0;
+          for (std::size_t k = 0; k < used.size(); ++k) {
+            const double c = grad[k].dot(nrm);
+            row.emplace_back(slot[used[k]][a], c);
+            diag -= c;
+          }
+          row.emplace_back(r, diag);
+          rhs[r] = rho * spec_.gravity.dot(nrm);
+          mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
         }
       }
-      centre_const[r] = cc;
+      if (identity_centre) {
+        // The unknown is the pressure itself (a Dirichlet value for each phase's PPE).
+        crow.emplace_back(r, 1.0);
+      } else {
+        // Centre shape functions: the physical pressure p_i = p^h(x_i) after the solve.
+        double cc = 0.0;
+        for (std::size_t k = 0; k < m; ++k) {
+          if (centre[k] == 0.0) continue;
+          const Ref q = ref(nodes[k], a);
+          crow.emplace_back(q.column, centre[k]);
+          cc += centre[k] * q.offset;
+        }
+        centre_const[r] = cc;
+      }
       merge_row(row);
       merge_row(crow);
     }
   }
-  if (neumann_failed) {
-    throw NumericalError(where(state_, dt) + ": singular Neumann stencil at wall particle " +
-                         std::to_string(neumann_failed_id));
+  if (failed_id >= 0) {
+    throw NumericalError(where(state_, dt) + ": " + failed_what + " " + std::to_string(failed_id));
   }
   rep.rows_with_fallback = fallback_rows;
   rows[lambda_column].reserve(np);
@@ -299,10 +475,16 @@ const StepReport& Simulation::step(double max_dt) {
   }
   rep.timings.assembly = wall_clock() - t0;
 
-  // 5. Solve, warm-started from the last nodal pressures.
+  // 6. Solve, warm-started from the last nodal pressures (a new interface slot starts from the
+  //    particle's own-phase value).
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
-  for (std::int64_t r = 0; r < np; ++r) x[r] = state_.nodal_pressure[particle_of[r]];
+  for (std::int64_t r = 0; r < np; ++r) {
+    const std::int64_t i = particle_of[r];
+    const bool own = phase_of[r] == P.phase[i];
+    const bool had_other = state_.particles.is_interface(i) && state_.particles.phase[i] == P.phase[i];
+    x[r] = own || !had_other ? state_.nodal_pressure[i] : state_.nodal_pressure_other[i];
+  }
   x[lambda_column] = 0.0;
   SolverOptions so;
   so.kind = spec_.method.solver;
@@ -323,22 +505,23 @@ const StepReport& Simulation::step(double max_dt) {
   rep.timings.solve = wall_clock() - t0;
   if (!rep.solve.ok) throw NumericalError(where(state_, dt) + ": pressure solve failed: " + rep.solve.message);
 
-  // 6. Physical pressures p_i = p^h(x_i), gradient and correction, seed Eq. (5):
-  //    u^{n+1} = u* + dt g - dt grad p / rho.
+  // 7. Physical pressures p_i = p^h(x_i) per slot, gradient per phase and correction, seed Eq. (5):
+  //    u^{n+1} = u* + dt g - dt grad p_a / rho_a, with phase-a values only (one-sided at the interface).
   t0 = wall_clock();
   const Eigen::VectorXd p_unknowns = c * x;
-  std::vector<double> pressure(n, 0.0);
-  for (std::int64_t r = 0; r < np; ++r) pressure[particle_of[r]] = p_unknowns[r] + centre_const[r];
+  std::vector<double> slot_pressure(np);
+  for (std::int64_t r = 0; r < np; ++r) slot_pressure[r] = p_unknowns[r] + centre_const[r];
   if (reference >= 0) {
-    const double level = pressure[reference];
+    const double level = slot_pressure[slot[reference][P.phase[reference]]];
     for (std::int64_t r = 0; r < np; ++r) {
-      pressure[particle_of[r]] -= level;
+      slot_pressure[r] -= level;
       x[r] -= level;
     }
   }
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (P.kind[i] == Kind::dummy) pressure[i] = pressure[walls_.anchor[i]] + dummy_offset[i];
-  }
+  const auto pressure_of = [&](std::int32_t j, int a) {
+    const Ref q = ref(j, a);
+    return slot_pressure[q.column] + q.offset;
+  };
   ParticleSet next = P;
   bool gradient_failed = false;
   constexpr double gradient_max_condition = 30.0;
@@ -349,6 +532,7 @@ const StepReport& Simulation::step(double max_dt) {
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       if (P.kind[i] != Kind::fluid) continue;
+      const int a = P.phase[i];
       // The SFDI weights vanish at rg; where particles have stretched along one direction (near
       // stagnation points) the moment matrix then loses that direction and the coefficients blow
       // up. Widen the radius, up to the neighbour-list radius, until it is well conditioned.
@@ -357,6 +541,7 @@ const StepReport& Simulation::step(double max_dt) {
         offsets.clear();
         used.clear();
         for (std::int32_t j : nb.of(i)) {
+          if (ref(j, a).column < 0) continue;
           const Vec2 d = domain.delta(P.position[i], P.position[j]);
           if (d.squaredNorm() >= radius * radius) continue;
           offsets.push_back(d);
@@ -372,19 +557,25 @@ const StepReport& Simulation::step(double max_dt) {
         gradient_failed = true;
         continue;
       }
+      const double pi = pressure_of(static_cast<std::int32_t>(i), a);
       Vec2 gp = Vec2::Zero();
-      for (std::size_t k = 0; k < used.size(); ++k) gp += coeff[k] * (pressure[used[k]] - pressure[i]);
-      const double rho = spec_.fluids[P.phase[i]].density;
+      for (std::size_t k = 0; k < used.size(); ++k) gp += coeff[k] * (pressure_of(used[k], a) - pi);
+      const double rho = spec_.fluids[a].density;
       next.velocity[i] = u_star[i] + dt * spec_.gravity - (dt / rho) * gp;
     }
   }
   if (gradient_failed) throw NumericalError(where(state_, dt) + ": singular pressure-gradient stencil");
   apply_wall_velocity(next, walls_, domain, nb.offsets, nb.indices, rs);
 
-  // 7. Positions, x^{n+1} = x^n + dt u^{n+1} (method-notes §1), and the checks.
+  // 8. Positions, x^{n+1} = x^n + dt u^{n+1} (method-notes §1), and the checks.
   for (std::int64_t i = 0; i < n; ++i) {
-    next.pressure[i] = pressure[i];
-    if (!std::isfinite(pressure[i]) || !next.velocity[i].allFinite()) {
+    const int own = P.phase[i];
+    next.pressure[i] = pressure_of(static_cast<std::int32_t>(i), own);
+    const bool two = phases == 2 && ref(static_cast<std::int32_t>(i), 1 - own).column >= 0 &&
+                     (P.kind[i] != Kind::dummy || slot[walls_.anchor[i]][1 - own] >= 0);
+    next.pressure_other[i] = two ? pressure_of(static_cast<std::int32_t>(i), 1 - own) : 0.0;
+    if (!std::isfinite(next.pressure[i]) || !std::isfinite(next.pressure_other[i]) ||
+        !next.velocity[i].allFinite()) {
       throw NumericalError(where(state_, dt) + ": non-finite pressure or velocity at particle " +
                            std::to_string(P.id[i]));
     }
@@ -406,13 +597,23 @@ const StepReport& Simulation::step(double max_dt) {
   }
   std::vector<Vec2> acceleration(n, Vec2::Zero());
   for (std::int64_t i = 0; i < n; ++i) acceleration[i] = (next.velocity[i] - P.velocity[i]) / dt;
-  for (std::int64_t r = 0; r < np; ++r) state_.nodal_pressure[particle_of[r]] = x[r];
+  std::vector<double> nodal(n, 0.0), nodal_other(n, 0.0);
+  for (std::int64_t r = 0; r < np; ++r) {
+    const std::int64_t i = particle_of[r];
+    (phase_of[r] == P.phase[i] ? nodal : nodal_other)[i] = x[r];
+  }
+  state_.nodal_pressure = std::move(nodal);
+  state_.nodal_pressure_other = std::move(nodal_other);
   state_.particles = std::move(next);
   state_.acceleration = std::move(acceleration);
   state_.time += dt;
   state_.step += 1;
   state_.dt = dt;
   if (spec_.method.remesh_interval > 0 && state_.step % spec_.method.remesh_interval == 0) remesh(state_, spec_);
+  rep.interface_particles = 0;
+  for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;
+  rep.one_sided_fallbacks = one_sided_fallbacks;
+  rep.failed_curvature_fits = geometry.failed_fits;
   rep.timings.correction = wall_clock() - t0;
   rep.timings.total = wall_clock() - t_start;
   report_ = rep;

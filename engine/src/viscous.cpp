@@ -8,6 +8,33 @@
 
 namespace mlpgr {
 
+bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                          std::size_t i, int phase, double support, VelocityScratch& s, Mat2& grad, Vec2& lap) {
+  s.offsets.clear();
+  s.used.clear();
+  for (std::int32_t j : neighbours) {
+    const Kind kj = particles.kind[j];
+    if (kj == Kind::dummy) continue;
+    if (kj == Kind::fluid && phase >= 0 && particles.phase[j] != phase && !particles.is_interface(j)) continue;
+    const Vec2 d = domain.delta(particles.position[i], particles.position[j]);
+    if (d.squaredNorm() >= support * support) continue;
+    s.offsets.push_back(d);
+    s.used.push_back(j);
+  }
+  s.lap.resize(s.offsets.size());
+  s.grad.resize(s.offsets.size());
+  grad.setZero();
+  lap.setZero();
+  if (!wls_quadratic(s.offsets, support, s.grad, s.lap)) return false;
+  const Vec2& ui = particles.velocity[i];
+  for (std::size_t k = 0; k < s.used.size(); ++k) {
+    const Vec2 du = particles.velocity[s.used[k]] - ui;
+    lap += s.lap[k] * du;
+    grad += du * s.grad[k].transpose();
+  }
+  return true;
+}
+
 void velocity_laplacian(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
                         double support, std::span<Vec2> lap_u) {
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
@@ -15,36 +42,24 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
   std::int64_t failed_id = -1;
 #pragma omp parallel
   {
-    std::vector<Vec2> offsets;
-    std::vector<std::int32_t> used;
-    std::vector<double> lap;
+    VelocityScratch scratch;
+    Mat2 grad;
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       lap_u[i].setZero();
       if (particles.kind[i] != Kind::fluid) continue;
-      offsets.clear();
-      used.clear();
-      for (std::int32_t j : neighbours.of(i)) {
-        const Kind kj = particles.kind[j];
-        if (kj == Kind::dummy) continue;
-        if (kj == Kind::fluid && particles.phase[j] != particles.phase[i]) continue;
-        const Vec2 d = domain.delta(particles.position[i], particles.position[j]);
-        if (d.squaredNorm() >= support * support) continue;
-        offsets.push_back(d);
-        used.push_back(j);
-      }
-      lap.resize(offsets.size());
-      if (!wls_quadratic(offsets, support, {}, lap)) {
+      // Interface particles see both sides (their velocity is continuous across the interface);
+      // every other particle its own phase plus the interface particles, which bound its stencil
+      // as the wall particles do. A one-sided stencil with no such boundary row makes the explicit
+      // viscous step unstable (measured: growth at a rate ~ nu / dx^2 at a flat interface).
+      const int phase = particles.is_interface(i) ? -1 : particles.phase[i];
+      if (!velocity_derivatives(particles, domain, neighbours.of(i), i, phase, support, scratch, grad, lap_u[i])) {
 #pragma omp critical
         {
           if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
           failed = true;
         }
-        continue;
       }
-      Vec2 sum = Vec2::Zero();
-      for (std::size_t k = 0; k < used.size(); ++k) sum += lap[k] * (particles.velocity[used[k]] - particles.velocity[i]);
-      lap_u[i] = sum;
     }
   }
   if (failed) {

@@ -1,5 +1,6 @@
 #include "analysis.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -349,6 +350,8 @@ std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& 
     }
   }
   const PointGrid grid(pos, h, period);
+  const store::ExtraData* other = s.find_extra("pressure_other");
+  if (other != nullptr && (other->components != 1 || other->values.size() != s.size())) other = nullptr;
   std::vector<ProfileSample> out;
   const double length = (to - from).norm();
   for (int k = 0; k < samples; ++k) {
@@ -370,21 +373,41 @@ std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& 
       out.push_back(ps);
       continue;
     }
+    // Pressure: linear weighted least squares over the phase's particles and the other phase's
+    // interface particles (which carry this phase's pressure as pressure_other), exact for a
+    // pressure linear in each phase next to walls and at the interface; Shepard where that
+    // fit is singular, and for the velocity.
     double sw = 0.0, sp = 0.0;
     Vec2 su{0.0, 0.0};
+    Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
     grid.for_each_near(ps.position, h, [&](std::size_t b, const Vec2& d) {
       const std::size_t j = fluid[b];
-      if (s.phase[j] != phase) return;
+      const bool own = s.phase[j] == phase;
+      const bool carries = !own && other != nullptr && s.interface[j] != 0;
+      if (!own && !carries) return;
       const double w = quartic_weight(d.norm() / h);
+      const double pj = own ? s.pressure[j] : other->values[j];
+      const Eigen::Vector3d basis(1.0, d.x() / h, d.y() / h);
+      m += w * basis * basis.transpose();
+      rhs += w * pj * basis;
+      if (!own) return;
       sw += w;
-      sp += w * s.pressure[j];
+      sp += w * pj;
       su += w * s.velocity[j];
     });
     if (!(sw > 0.0)) {
       ps.value = std::numeric_limits<double>::quiet_NaN();
     } else {
       switch (field) {
-        case ProfileField::pressure: ps.value = sp / sw; break;
+        case ProfileField::pressure: {
+          ps.value = sp / sw;
+          const Eigen::LDLT<Eigen::Matrix3d> ldlt(m);
+          if (ldlt.info() == Eigen::Success && ldlt.isPositive() && ldlt.vectorD().minCoeff() > 1e-8 * m.trace()) {
+            ps.value = ldlt.solve(rhs)[0];
+          }
+          break;
+        }
         case ProfileField::speed: ps.value = (su / sw).norm(); break;
         case ProfileField::velocity_x: ps.value = su.x() / sw; break;
         case ProfileField::velocity_y: ps.value = su.y() / sw; break;

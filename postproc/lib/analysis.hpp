@@ -79,9 +79,12 @@ struct ProfileSample {
 };
 
 /// `samples` equally spaced points from `from` to `to` (both included). At each, the phase is that of
-/// the nearest fluid particle, and the value the Shepard average (quartic weight, radius 2 spacing) of
-/// the field over that phase's fluid particles (pressure: each particle's own-phase pressure; speed:
-/// |averaged velocity|). Throws InputError if samples < 2.
+/// the nearest fluid particle. Pressure: the value at the point of a linear weighted least-squares
+/// fit (quartic weight, radius 2 spacing) over that phase's fluid particles (own-phase pressure) and
+/// the other phase's interface particles (their pressure_other, when the snapshot has it), so a
+/// pressure linear in each phase is sampled exactly up to walls and the interface; the Shepard
+/// average where the fit is singular. Velocity fields: the Shepard average over the phase's
+/// particles (speed: |averaged velocity|). Throws InputError if samples < 2.
 std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& from, const Vec2& to, int samples,
                                           ProfileField field, double spacing, double period);
 

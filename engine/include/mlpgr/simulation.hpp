@@ -26,6 +26,10 @@ struct StepReport {
   StepTimings timings;
   std::int64_t unknowns = 0;
   std::int64_t rows_with_fallback = 0;  ///< PPE rows whose MLS fell back from the quadratic basis
+  std::int64_t interface_particles = 0;  ///< fluid particles with two pressures this step
+  /// Interface one-sided velocity stencils that were singular and used both phases instead.
+  std::int64_t one_sided_fallbacks = 0;
+  std::int64_t failed_curvature_fits = 0;  ///< interface particles whose curve fit failed (kappa = 0)
 };
 
 struct Diagnostics {

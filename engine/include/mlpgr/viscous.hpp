@@ -1,18 +1,41 @@
 #pragma once
 /// Viscous term nu lap u with the quadratic least-squares (GFD) Laplacian of wls.hpp, method-notes §8,
 /// over the fluid neighbours of the same phase and the wall particles (whose velocity carries the
-/// wall condition); dummy particles are left out so the stencil is one-sided at walls.
+/// wall condition); dummy particles are left out so the stencil is one-sided at walls and at the
+/// interface.
 #include <span>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/particles.hpp"
 
 namespace mlpgr {
 
-/// lap_u[i] = lap u at every fluid particle i (0 at wall and dummy particles). Throws NumericalError
-/// naming the particle when its stencil is singular.
+using Mat2 = Eigen::Matrix2d;
+
+/// lap_u[i] = lap u at every fluid particle i (0 at wall and dummy particles): over the fluid
+/// neighbours of its phase, the interface particles (flag::interface) and the walls; at interface
+/// particles over all fluid neighbours. Throws NumericalError naming the particle when its stencil
+/// is singular.
 void velocity_laplacian(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
                         double support, std::span<Vec2> lap_u);
+
+/// Reusable buffers of velocity_derivatives (one per thread).
+struct VelocityScratch {
+  std::vector<Vec2> offsets, grad;
+  std::vector<double> lap;
+  std::vector<std::int32_t> used;
+};
+
+/// One-sided velocity derivatives at particle i for one phase: the quadratic WLS stencil over the
+/// fluid neighbours of `phase` and the interface particles (all fluid neighbours when phase < 0)
+/// and the wall particles within
+/// `support`, centred at i (whatever i's own phase: an interface particle lies on the interface and
+/// its velocity is shared by both phases). grad(a, b) = d u_a / d x_b. Returns false (outputs zero)
+/// when the stencil is singular.
+bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                          std::size_t i, int phase, double support, VelocityScratch& scratch, Mat2& grad, Vec2& lap);
 
 }  // namespace mlpgr
