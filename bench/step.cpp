@@ -13,10 +13,15 @@
 // particles (1024, 10 000, 99 856). Time step from the default limits (CFL 0.25 with |u|max = 1
 // dominates at all three N).
 //
+// Method options are the engine's defaults (nodal centre term since 3cb9aad, support 2.5 dx,
+// R_I = 0.5 dx, 8 quadrature points).
+//
 // Each size is built once and advanced kWarmupSteps steps with UMFPACK (robust at every N, and it
-// leaves an exact previous pressure as the iterative solver's warm start); each benchmark run
-// copies that state, sets the thread count and solver, takes one more untimed step, then times
-// `iterations` further steps. A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
+// leaves an exact previous pressure as the iterative solver's warm start), then one more step with
+// the solver under test (the first BiCGSTAB step after the switch is atypical: 1750 iterations at
+// N = 1e5 against ~300-400 afterwards). Each benchmark run copies that state, sets the thread count
+// and times `iterations` further steps; the timed steps are the same for both thread counts (the
+// stepper is deterministic). A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
 // with the engine's message instead of aborting the run.
 //
 // Counters (means per step, ms): neighbours, viscous, assembly, solve, correction, rest = total -
@@ -30,6 +35,8 @@
 #include <exception>
 #include <map>
 #include <memory>
+#include <string>
+#include <utility>
 
 #include "mlpgr/simulation.hpp"
 
@@ -59,47 +66,57 @@ CaseSpec vortex_box(std::int64_t target_fluid_particles) {
   return c;
 }
 
+mlpgr::LinearSolverKind solver_of(std::int64_t arg) {
+  return arg == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;
+}
+
 struct Prepared {
-  CaseSpec spec;
+  CaseSpec spec;  ///< with the solver under test, without the BiCGSTAB -> UMFPACK fallback
   mlpgr::State state;
   std::int64_t fluid_particles = 0;
+  std::string error;  ///< set when the solver's first step failed
 };
 
-/// The case of size N after kWarmupSteps UMFPACK steps, built once per N (on 2 threads; the steps
-/// do not depend on the thread count).
-const Prepared& prepared(std::int64_t n) {
-  static std::map<std::int64_t, std::unique_ptr<Prepared>> cache;
-  auto& slot = cache[n];
-  if (!slot) {
-    omp_set_num_threads(2);
-    auto p = std::make_unique<Prepared>();
-    p->spec = vortex_box(n);
-    p->spec.method.solver = mlpgr::LinearSolverKind::umfpack;
-    Simulation sim(p->spec, Simulation::initial_state(p->spec));
-    for (int s = 0; s < kWarmupSteps; ++s) sim.step();
-    p->state = sim.state();
-    p->fluid_particles = sim.diagnostics().particles_per_fluid.at(0);
-    slot = std::move(p);
+/// The case of size N after kWarmupSteps UMFPACK steps and one step with `solver`, built once per
+/// (N, solver), on 2 threads (the steps do not depend on the thread count).
+const Prepared& prepared(std::int64_t n, std::int64_t solver) {
+  static std::map<std::int64_t, std::unique_ptr<Simulation>> base;
+  static std::map<std::pair<std::int64_t, std::int64_t>, std::unique_ptr<Prepared>> cache;
+  auto& slot = cache[{n, solver}];
+  if (slot) return *slot;
+  omp_set_num_threads(2);
+  auto& sim = base[n];
+  if (!sim) {
+    CaseSpec spec = vortex_box(n);
+    spec.method.solver = mlpgr::LinearSolverKind::umfpack;
+    sim = std::make_unique<Simulation>(spec, Simulation::initial_state(spec));
+    for (int s = 0; s < kWarmupSteps; ++s) sim->step();
   }
+  auto p = std::make_unique<Prepared>();
+  p->spec = sim->spec();
+  p->spec.method.solver = solver_of(solver);
+  // With the fallback a failed BiCGSTAB step would cost its 2000 iterations plus a UMFPACK solve
+  // and still count as a success; without it the failure is reported (SkipWithError below).
+  p->spec.method.solver_fallback = false;
+  p->fluid_particles = sim->diagnostics().particles_per_fluid.at(0);
+  Simulation first(p->spec, sim->state());
+  try {
+    first.step();
+  } catch (const std::exception& e) {
+    p->error = e.what();
+  }
+  p->state = first.state();
+  slot = std::move(p);
   return *slot;
 }
 
 void BM_Step(benchmark::State& state) {
   const std::int64_t n = state.range(0);
   const int threads = static_cast<int>(state.range(1));
-  const Prepared& p = prepared(n);
-  CaseSpec spec = p.spec;
-  spec.method.solver = state.range(2) == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;
-  // With the fallback a failed BiCGSTAB step would cost its 2000 iterations plus a UMFPACK solve
-  // and still count as a success; without it the failure is reported (SkipWithError below).
-  spec.method.solver_fallback = false;
+  const Prepared& p = prepared(n, state.range(2));
+  if (!p.error.empty()) state.SkipWithError(p.error.c_str());  // the loop below is then not entered
   omp_set_num_threads(threads);
-  Simulation sim(spec, p.state);
-  try {
-    sim.step();  // untimed: thread pool, allocator and warm start at this thread count and solver
-  } catch (const std::exception& e) {
-    state.SkipWithError(e.what());  // the loop below is then not entered
-  }
+  Simulation sim(p.spec, p.state);
 
   double neighbours = 0, viscous = 0, assembly = 0, solve = 0, correction = 0, rest = 0, total = 0;
   double iterations = 0;
@@ -138,20 +155,18 @@ void BM_Step(benchmark::State& state) {
   state.counters["threads"] = threads;
 }
 
-// Fixed step counts keep the whole run to a few minutes (a UMFPACK step at 1e5 takes ~10 s), and
-// keep every timed step before the time (t ~ 0.25, step 38 at N = 1e3) at which the Lagrangian
-// particles have left the corners of the stagnation-point flow so thin that a wall particle's
-// Neumann stencil becomes singular (NumericalError). Steps from t = 0: kWarmupSteps + 1 + iterations.
-// BiCGSTAB + ILUT does not converge at N = 1e4 (the residual grows; measured when this was written),
-// so it runs at 1e3 on both thread counts and at 1e4 on one (to show the failure, ~40 s); 1e5 would
-// spend minutes reaching the 2000-iteration limit.
+// Fixed step counts keep the whole run to about 6 minutes (at N = 1e5 a UMFPACK step takes ~10 s,
+// a BiCGSTAB step 30-45 s, and the first BiCGSTAB step of the preparation ~150 s), and keep every
+// timed step before the time (t ~ 0.25, step 38 at N = 1e3) at which the Lagrangian particles have
+// left the corners of the stagnation-point flow so thin that a wall particle's Neumann stencil
+// becomes singular (NumericalError). Steps from t = 0: kWarmupSteps + 1 + iterations.
 void sizes(benchmark::internal::Benchmark* b) {
   b->ArgNames({"N", "threads", "solver"})->Unit(benchmark::kMillisecond)->UseRealTime();
 }
-BENCHMARK(BM_Step)->Apply(sizes)->Args({1'000, 1, 1})->Args({1'000, 2, 1})->Args({1'000, 1, 0})->Args({1'000, 2, 0})->Iterations(20);
-BENCHMARK(BM_Step)->Apply(sizes)->Args({10'000, 1, 1})->Args({10'000, 2, 1})->Iterations(8);
-BENCHMARK(BM_Step)->Apply(sizes)->Args({10'000, 1, 0})->Iterations(8);
-BENCHMARK(BM_Step)->Apply(sizes)->Args({100'000, 1, 1})->Args({100'000, 2, 1})->Iterations(3);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{1'000}, {1, 2}, {1, 0}})->Iterations(20);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{10'000}, {1, 2}, {1, 0}})->Iterations(8);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {1}})->Iterations(3);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {0}})->Iterations(2);
 
 }  // namespace
 

@@ -2,6 +2,7 @@
 #include "mlpgr/interface.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "mlpgr/curvature.hpp"
 #include "mlpgr/errors.hpp"
@@ -48,6 +49,29 @@ std::int64_t identify_interface(ParticleSet& particles, const Domain& domain, co
     if (marked) {
       particles.flags[i] |= flag::interface;
       ++count;
+    }
+  }
+  // Where the interface stretches, the gap across it opens beyond r_c and the criterion above
+  // leaves holes in the layer, through which the other phase's stencils would see past the
+  // interface (seen on Rayleigh-Taylor). So the nearest layer-phase particle of every other-phase
+  // particle next to it is an interface particle as well.
+  if (layer_phase >= 0) {
+    for (std::int64_t j = 0; j < n; ++j) {
+      if (particles.kind[j] != Kind::fluid || particles.phase[j] == layer_phase) continue;
+      std::int32_t nearest = -1;
+      double best = std::numeric_limits<double>::infinity();
+      for (std::int32_t i : neighbours.of(j)) {
+        if (particles.kind[i] != Kind::fluid || particles.phase[i] != layer_phase) continue;
+        const double d2 = domain.delta(particles.position[j], particles.position[i]).squaredNorm();
+        if (d2 < best) {
+          best = d2;
+          nearest = i;
+        }
+      }
+      if (nearest >= 0 && !particles.is_interface(nearest)) {
+        particles.flags[nearest] |= flag::interface;
+        ++count;
+      }
     }
   }
   return count;

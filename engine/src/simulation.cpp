@@ -56,6 +56,13 @@ State Simulation::initial_state(const CaseSpec& spec) {
   s.acceleration.assign(n, Vec2::Zero());
   s.nodal_pressure.assign(n, 0.0);
   s.nodal_pressure_other.assign(n, 0.0);
+  if (spec.fluids.size() == 2 && n > 0) {
+    // Flag the interface of the initial state too (snapshot 0 shows it; step() re-identifies it).
+    const double dx = spec.spacing;
+    const NeighbourList nb = find_neighbours(s.particles.position, spec.domain, spec.method.interface_radius * dx);
+    identify_interface(s.particles, spec.domain, nb, spec.fluids, dx, spec.method.interface_radius * dx,
+                       spec.method.interface_threshold, interface_layer_phase(spec.fluids));
+  }
   return s;
 }
 
@@ -134,8 +141,8 @@ const StepReport& Simulation::step(double max_dt) {
   const NeighbourList nb = find_neighbours(state_.particles.position, domain, rs + ri);
   rep.timings.neighbours = wall_clock() - t0;
 
-  // 2. Interface (two fluids): the phase of each wall particle is that of its nearest fluid
-  //    neighbour (dummies follow their wall particle), interface particles are flagged
+  // 2. Interface (two fluids): the phase of each wall particle is the weighted majority of its fluid
+  //    neighbours (dummies follow their wall particle), interface particles are flagged
   //    (interface.hpp), and their normal and curvature fitted. The working copy keeps the state
   //    untouched if the step fails.
   t0 = wall_clock();
@@ -145,15 +152,14 @@ const StepReport& Simulation::step(double max_dt) {
   if (phases == 2) {
     for (std::int64_t i = 0; i < n; ++i) {
       if (cur.kind[i] != Kind::wall) continue;
-      double best = std::numeric_limits<double>::infinity();
+      // Weighted majority of the fluid neighbours within r_s: a few particles of one phase in a
+      // thin film along the wall would leave that phase's Neumann stencil singular.
+      double vote[2] = {0.0, 0.0};
       for (std::int32_t j : nb.of(i)) {
         if (cur.kind[j] != Kind::fluid) continue;
-        const double d2 = domain.delta(cur.position[i], cur.position[j]).squaredNorm();
-        if (d2 < best) {
-          best = d2;
-          cur.phase[i] = cur.phase[j];
-        }
+        vote[cur.phase[j]] += quartic_weight(domain.delta(cur.position[i], cur.position[j]).norm() / rs);
       }
+      if (vote[0] + vote[1] > 0.0) cur.phase[i] = vote[1] > vote[0] ? 1 : 0;
     }
     for (std::int64_t i = 0; i < n; ++i) {
       if (cur.kind[i] == Kind::dummy) cur.phase[i] = cur.phase[walls_.anchor[i]];
@@ -416,6 +422,18 @@ const StepReport& Simulation::step(double max_dt) {
           grad.resize(offsets.size());
           bool ok = wls_quadratic(offsets, rs, grad, {});
           if (!ok) ok = sfdi_gradient(offsets, rs, grad);
+          if (!ok) {
+            // Last resort: the SFDI gradient over the whole neighbour list.
+            offsets.clear();
+            used.clear();
+            for (std::size_t k = 1; k < m; ++k) {
+              if (P.kind[nodes[k]] == Kind::dummy) continue;
+              offsets.push_back(domain.delta(P.position[i], P.position[nodes[k]]));
+              used.push_back(nodes[k]);
+            }
+            grad.resize(offsets.size());
+            ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
+          }
           if (!ok) {
             fail(P.id[i], "singular Neumann stencil at wall particle");
             continue;

@@ -53,7 +53,11 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
       // as the wall particles do. A one-sided stencil with no such boundary row makes the explicit
       // viscous step unstable (measured: growth at a rate ~ nu / dx^2 at a flat interface).
       const int phase = particles.is_interface(i) ? -1 : particles.phase[i];
-      if (!velocity_derivatives(particles, domain, neighbours.of(i), i, phase, support, scratch, grad, lap_u[i])) {
+      // A thin filament of one phase has too few particles of its own: take both phases' velocities
+      // (continuous across the interface) rather than stop.
+      if (!velocity_derivatives(particles, domain, neighbours.of(i), i, phase, support, scratch, grad, lap_u[i]) &&
+          (phase < 0 ||
+           !velocity_derivatives(particles, domain, neighbours.of(i), i, -1, support, scratch, grad, lap_u[i]))) {
 #pragma omp critical
         {
           if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];

@@ -359,15 +359,24 @@ std::vector<ProfileSample> sample_profile(const store::Snapshot& s, const Vec2& 
     ProfileSample ps;
     ps.s = t * length;
     ps.position = from + t * (to - from);
-    // Phase of the nearest fluid particle.
-    double best = std::numeric_limits<double>::infinity();
-    int phase = -1;
+    // Phase of the nearest fluid particle that is not an interface particle (the interface passes
+    // through the centres of the interface layer, which belongs to one phase, so the nearest
+    // particle of any kind would give that phase half a spacing too much); of the nearest fluid
+    // particle when no such particle is within reach.
+    double best = std::numeric_limits<double>::infinity(), best_any = best;
+    int phase = -1, phase_any = -1;
     grid.for_each_near(ps.position, h, [&](std::size_t b, const Vec2& d) {
-      if (d.squaredNorm() < best) {
-        best = d.squaredNorm();
+      const double d2 = d.squaredNorm();
+      if (d2 < best_any) {
+        best_any = d2;
+        phase_any = s.phase[fluid[b]];
+      }
+      if (s.interface[fluid[b]] == 0 && d2 < best) {
+        best = d2;
         phase = s.phase[fluid[b]];
       }
     });
+    if (phase < 0) phase = phase_any;
     if (phase < 0) {
       ps.value = std::numeric_limits<double>::quiet_NaN();
       out.push_back(ps);

@@ -79,7 +79,8 @@ struct ProfileSample {
 };
 
 /// `samples` equally spaced points from `from` to `to` (both included). At each, the phase is that of
-/// the nearest fluid particle. Pressure: the value at the point of a linear weighted least-squares
+/// the nearest fluid particle that is not an interface particle (the interface runs through the
+/// interface layer's centres), or of the nearest fluid particle if none is within reach. Pressure: the value at the point of a linear weighted least-squares
 /// fit (quartic weight, radius 2 spacing) over that phase's fluid particles (own-phase pressure) and
 /// the other phase's interface particles (their pressure_other, when the snapshot has it), so a
 /// pressure linear in each phase is sampled exactly up to walls and the interface; the Shepard

@@ -133,3 +133,94 @@ CompareResult compare_series(const std::vector<double>& t, const std::vector<dou
 }
 
 }  // namespace mlpgr::postproc
+
+namespace mlpgr::postproc {
+
+namespace {
+
+/// Least-squares A', B' of A' e^{n s} + B' e^{-n s} (s = t - t_mid) and the residual sum of squares.
+double growth_residual(const std::vector<double>& s, const std::vector<double>& a, double n, double& ca, double& cb) {
+  double m11 = 0, m12 = 0, m22 = 0, r1 = 0, r2 = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const double e = std::exp(n * s[i]), f = 1.0 / e;
+    m11 += e * e;
+    m12 += e * f;
+    m22 += f * f;
+    r1 += e * a[i];
+    r2 += f * a[i];
+  }
+  const double det = m11 * m22 - m12 * m12;
+  if (!(std::abs(det) > 1e-14 * m11 * m22)) {
+    ca = cb = 0.0;
+    return std::numeric_limits<double>::infinity();
+  }
+  ca = (m22 * r1 - m12 * r2) / det;
+  cb = (m11 * r2 - m12 * r1) / det;
+  double sum = 0.0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const double d = a[i] - ca * std::exp(n * s[i]) - cb * std::exp(-n * s[i]);
+    sum += d * d;
+  }
+  return sum;
+}
+
+}  // namespace
+
+GrowthFit fit_growth(const std::vector<double>& t, const std::vector<double>& a, double t_from, double t_to,
+                     double max_rate) {
+  if (t.size() != a.size()) throw InputError("growth: inconsistent columns");
+  if (!(max_rate > 0.0)) throw InputError("growth: the largest rate searched must be > 0");
+  std::vector<double> tt, aa;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (t[i] >= t_from && t[i] <= t_to && std::isfinite(a[i])) {
+      tt.push_back(t[i]);
+      aa.push_back(a[i]);
+    }
+  }
+  if (tt.size() < 3) {
+    throw InputError("growth: fewer than 3 rows between t = " + std::to_string(t_from) + " and " + std::to_string(t_to));
+  }
+  const double mid = 0.5 * (tt.front() + tt.back());
+  for (auto& x : tt) x -= mid;
+  double ca = 0, cb = 0;
+  constexpr int scan = 4000;
+  double best_n = max_rate / scan, best = std::numeric_limits<double>::infinity();
+  for (int k = 1; k <= scan; ++k) {
+    const double n = max_rate * k / scan;
+    const double r = growth_residual(tt, aa, n, ca, cb);
+    if (r < best) {
+      best = r;
+      best_n = n;
+    }
+  }
+  // Golden sections on the bracket around the best scanned value.
+  double lo = std::max(best_n - max_rate / scan, 1e-12 * max_rate), hi = best_n + max_rate / scan;
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+  double f1 = growth_residual(tt, aa, x1, ca, cb), f2 = growth_residual(tt, aa, x2, ca, cb);
+  while (hi - lo > 1e-12 * hi) {
+    if (f1 < f2) {
+      hi = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = hi - g * (hi - lo);
+      f1 = growth_residual(tt, aa, x1, ca, cb);
+    } else {
+      lo = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = lo + g * (hi - lo);
+      f2 = growth_residual(tt, aa, x2, ca, cb);
+    }
+  }
+  GrowthFit fit;
+  fit.rate = 0.5 * (lo + hi);
+  const double res = growth_residual(tt, aa, fit.rate, ca, cb);
+  fit.a = ca * std::exp(-fit.rate * mid);
+  fit.b = cb * std::exp(fit.rate * mid);
+  fit.rms = std::sqrt(res / static_cast<double>(tt.size()));
+  fit.points = tt.size();
+  return fit;
+}
+
+}  // namespace mlpgr::postproc

@@ -38,3 +38,22 @@ CompareResult compare_series(const std::vector<double>& t, const std::vector<dou
                              const std::vector<double>& t_ref, const std::vector<double>& a_ref, double scale);
 
 }  // namespace mlpgr::postproc
+
+namespace mlpgr::postproc {
+
+/// a(t) = A exp(n t) + B exp(-n t) fitted to a series over [t_from, t_to] (validation.md,
+/// rayleigh-taylor-linear): for each n the least-squares A, B; n minimises the residual.
+struct GrowthFit {
+  double rate = 0.0;  ///< n
+  double a = 0.0;     ///< A
+  double b = 0.0;     ///< B
+  double rms = 0.0;   ///< sqrt(mean((a - fit)^2)) at the best n
+  std::size_t points = 0;
+};
+
+/// Searches n in (0, max_rate] (a scan of 4000 values refined by golden sections to 1e-12 relative).
+/// Throws InputError with fewer than 3 rows in the window or a non-positive max_rate.
+GrowthFit fit_growth(const std::vector<double>& t, const std::vector<double>& a, double t_from, double t_to,
+                     double max_rate = 50.0);
+
+}  // namespace mlpgr::postproc

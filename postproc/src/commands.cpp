@@ -116,6 +116,40 @@ void add_compare(CLI::App& app, std::function<void()>& action) {
   });
 }
 
+void add_growth(CLI::App& app, std::function<void()>& action) {
+  auto* sc = app.add_subcommand("growth", "fit a(t) = A exp(n t) + B exp(-n t) to a CSV column over a time window "
+                                          "(e.g. the amplitude of rayleigh-taylor-linear): n, A, B, rms residual");
+  struct Args {
+    std::string file, column = "amplitude", time_column = "time";
+    double from = 0.0, to = 0.0, max_rate = 50.0;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  sc->add_option("FILE", a->file, "CSV file with a header row (e.g. the output of amplitude)")->required();
+  sc->add_option("--column", a->column, "column to fit (default amplitude)");
+  sc->add_option("--time-column", a->time_column, "time column (default time)");
+  sc->add_option("--from", a->from, "start of the fitted window")->required();
+  sc->add_option("--to", a->to, "end of the fitted window")->required();
+  sc->add_option("--max-rate", a->max_rate, "largest n searched (default 50)");
+  sc->add_flag("--json", a->json, "print a JSON object instead of CSV");
+  sc->callback([&action, a] {
+    action = [a] {
+      const Table series = read_table(a->file);
+      const GrowthFit f = fit_growth(series.column(a->time_column), series.column(a->column), a->from, a->to,
+                                     a->max_rate);
+      std::ostringstream os = number_stream();
+      if (a->json) {
+        os << "{\"points\": " << f.points << ", \"rate\": " << f.rate << ", \"A\": " << f.a << ", \"B\": " << f.b
+           << ", \"rms_residual\": " << f.rms << "}\n";
+      } else {
+        os << "points,rate,A,B,rms_residual\n" << f.points << ',' << f.rate << ',' << f.a << ',' << f.b << ',' << f.rms
+           << '\n';
+      }
+      std::cout << os.str();
+    };
+  });
+}
+
 std::string quote(const std::string& s) {
   std::string q = "'";
   for (const char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
@@ -214,5 +248,6 @@ void add_plot(CLI::App& app, std::function<void()>& action) {
 void add_file_commands(CLI::App& app, std::function<void()>& action) {
   add_vtk(app, action);
   add_compare(app, action);
+  add_growth(app, action);
   add_plot(app, action);
 }

@@ -1,5 +1,5 @@
 #pragma once
-// Subcommands of mlpgr-postproc that write files or read CSV files: vtk, compare, plot.
+// Subcommands of mlpgr-postproc that write files or read CSV files: vtk, compare, growth, plot.
 #include <CLI/CLI.hpp>
 #include <functional>
 

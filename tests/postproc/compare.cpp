@@ -7,6 +7,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "compare.hpp"
+#include "mlpgr/errors.hpp"
 #include "synthetic_run.hpp"
 
 namespace {
@@ -105,3 +107,21 @@ TEST(CompareCli, BadInput) {
 }
 
 }  // namespace
+
+// The growth fit recovers n, A and B of an exact A e^{nt} + B e^{-nt} series (the Rayleigh-Taylor
+// linear rate 1.14463 of validation.md) and ignores rows outside the window.
+TEST(GrowthFit, RecoversRateAndCoefficientsOfExactSeries) {
+  const double n = 1.14463, a0 = 0.011, b0 = 0.009;
+  std::vector<double> t, a;
+  for (int k = 0; k <= 200; ++k) {
+    t.push_back(0.01 * k);
+    a.push_back(t.back() < 0.2 || t.back() > 1.2 ? 1e3 : a0 * std::exp(n * t.back()) + b0 * std::exp(-n * t.back()));
+  }
+  const auto f = mlpgr::postproc::fit_growth(t, a, 0.2, 1.2);
+  EXPECT_EQ(f.points, 101u);
+  EXPECT_NEAR(f.rate, n, 1e-7);
+  EXPECT_NEAR(f.a, a0, 1e-8);
+  EXPECT_NEAR(f.b, b0, 1e-8);
+  EXPECT_LT(f.rms, 1e-10);
+  EXPECT_THROW(mlpgr::postproc::fit_growth(t, a, 5.0, 6.0), mlpgr::InputError);
+}

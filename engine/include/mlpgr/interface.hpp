@@ -20,7 +20,9 @@
 /// nearest other-phase neighbour is up to ~1.3 dx away. The absolute value makes contributions add
 /// up instead of cancelling, so thin filaments and isolated particles are interface particles too.
 /// A fluid particle with no fluid neighbour within r_c is marked as well when the other phase is
-/// within the neighbour list (it cannot have an MLPG_R row of its own phase).
+/// within the neighbour list (it cannot have an MLPG_R row of its own phase). Finally the nearest
+/// layer-phase particle (within the neighbour list) of every other-phase particle is marked, so the
+/// layer has no holes where the interface stretches and the gap across it exceeds r_c.
 ///
 /// Geometry: the Appendix curve fit (curvature.hpp) over the interface particles of both phases
 /// within the curvature radius, its normal oriented from phase 0 to phase 1 (the side of the

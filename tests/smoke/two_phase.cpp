@@ -1,0 +1,165 @@
+// Two-phase smoke cases of issue 6, run as a user would: `mlpgr-runner run` on the manifests of
+// cases/ (coarsened with --set), measured with `mlpgr-postproc`. The full-resolution runs are in
+// scripts/validate.sh; the tolerances here are those of ../shared/spec/validation.md where the
+// coarse case can meet them, and say so where they are the coarse case's own.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path bin(const std::string& name) { return fs::canonical("/proc/self/exe").parent_path().parent_path() / "bin" / name; }
+
+fs::path case_file(const std::string& name) { return fs::path(MLPGR_SOURCE_DIR) / "cases" / (name + ".json"); }
+
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag) {
+    std::string pattern = (fs::temp_directory_path() / ("mlpgr-" + tag + "-XXXXXX")).string();
+    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    path_ = pattern;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  [[nodiscard]] fs::path operator/(const std::string& n) const { return path_ / n; }
+
+ private:
+  fs::path path_;
+};
+
+/// Runs a command; its stdout, and the exit status in `status`.
+std::string run(const std::string& cmd, int& status) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) throw std::runtime_error("popen failed: " + cmd);
+  char buf[4096];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+  status = ::pclose(p);
+  return out;
+}
+
+std::string run_ok(const std::string& cmd) {
+  int status = 0;
+  std::string out = run(cmd, status);
+  EXPECT_EQ(status, 0) << cmd;
+  return out;
+}
+
+/// A CSV with a header row as columns by name.
+struct Csv {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> rows;
+  [[nodiscard]] std::size_t col(const std::string& n) const {
+    for (std::size_t k = 0; k < names.size(); ++k) {
+      if (names[k] == n) return k;
+    }
+    throw std::runtime_error("no column " + n);
+  }
+};
+
+Csv parse_csv(const std::string& text) {
+  Csv c;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) cells.push_back(cell);
+    if (c.names.empty()) {
+      c.names = cells;
+      continue;
+    }
+    std::vector<double> r;
+    for (const auto& x : cells) r.push_back(std::strtod(x.c_str(), nullptr));
+    c.rows.push_back(r);
+  }
+  return c;
+}
+
+Csv read_csv(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  return parse_csv(s.str());
+}
+
+/// Single-quoted for the shell (appends: GCC 12 warns falsely on "'" + s + "'" under -O2).
+std::string q(const fs::path& p) {
+  std::string s(1, '\'');
+  s.append(p.string());
+  s.push_back('\'');
+  return s;
+}
+
+}  // namespace
+
+// validation.md / issue 6: the two fluids at rest under gravity, density ratios 1.8 and 10, after
+// 1000 steps: max speed below 1e-6 sqrt(gH), pressure the exact piecewise-linear profile within
+// 0.5 % (sampled by `mlpgr-postproc profile` along x = 0.5). dx = 1/20 here (the manifest: 1/40).
+TEST(TwoLayerHydrostatic, AtRestWithExactPiecewiseLinearPressureAfter1000Steps) {
+  for (const double ratio : {1.8, 10.0}) {
+    TempDir tmp("two-layer");
+    const double dx = 0.05, g = 1.0, height = 1.0, rho_light = 1.0;
+    const double dt = 0.125 * dx * dx / 0.01;  // the viscous limit decides (nu = 0.01)
+    const double end = 1000 * dt;
+    std::ostringstream cmd;
+    cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("two-layer-hydrostatic")) << " --out " << q(tmp / "run")
+        << " --quiet --threads 2 --set fluids.heavy.density=" << ratio << " --set particles.spacing=" << dx
+        << " --set time.end=" << end << " --set output.snapshot_interval=" << end;
+    run_ok(cmd.str());
+    const Csv h = read_csv(tmp / "run" / "history.csv");
+    ASSERT_FALSE(h.rows.empty());
+    EXPECT_EQ(h.rows.back()[h.col("step")], 1000);
+    double max_speed = 0.0;
+    for (const auto& r : h.rows) max_speed = std::max(max_speed, r[h.col("max_speed")]);
+    std::ostringstream pc;
+    pc << q(bin("mlpgr-postproc")) << " profile " << q(tmp / "run") << " --time " << end << " --from 0.5," << dx
+       << " --to 0.5," << (height - dx) << " --samples 73";
+    const Csv prof = parse_csv(run_ok(pc.str()));
+    ASSERT_EQ(prof.rows.size(), 73u);
+    double worst = 0.0;
+    for (const auto& r : prof.rows) {
+      const double y = r[prof.col("y")];
+      const double exact = y >= 0.5 ? rho_light * g * (height - y) : rho_light * g * 0.5 + ratio * g * (0.5 - y);
+      worst = std::max(worst, std::abs(r[prof.col("value")] - exact) / exact);
+    }
+    std::printf("two-layer hydrostatic, density ratio %g, dx = 1/20, 1000 steps: max speed / sqrt(gH) %.3e, "
+                "max relative pressure error on the profile %.3e\n",
+                ratio, max_speed / std::sqrt(g * height), worst);
+    EXPECT_LT(max_speed, 1e-6 * std::sqrt(g * height));
+    EXPECT_LT(worst, 0.005);
+  }
+}
+
+// rayleigh-taylor-linear coarsened to dx = 1/40 (validation.md asks 1/80, where scripts/validate.sh
+// measures it: n = 1.1467, +0.18 %). The coarse case's own tolerance: the rate fitted over
+// 0.2 <= t <= 1.2 within 15 % of 1.14463 (measured 1.0199, -10.9 %, at 1/40), and the amplitude grows.
+TEST(RayleighTaylorLinear, GrowthRateAtCoarseResolution) {
+  TempDir tmp("rt-linear");
+  std::ostringstream cmd;
+  cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("rayleigh-taylor-linear")) << " --out " << q(tmp / "run")
+      << " --quiet --threads 2 --set particles.spacing=0.025 --set time.end=1.25 --set output.snapshot_interval=0.025";
+  run_ok(cmd.str());
+  run_ok(q(bin("mlpgr-postproc")) + " amplitude " + q(tmp / "run") + " --x 0.25 --out " + q(tmp / "amp.csv"));
+  const Csv fit = parse_csv(run_ok(q(bin("mlpgr-postproc")) + " growth " + q(tmp / "amp.csv") + " --from 0.2 --to 1.2"));
+  ASSERT_EQ(fit.rows.size(), 1u);
+  const double rate = fit.rows[0][fit.col("rate")];
+  std::printf("rayleigh-taylor-linear, dx = 1/40: growth rate %.5f (exact viscous 1.14463, error %+.2f %%)\n", rate,
+              100.0 * (rate / 1.14463 - 1.0));
+  EXPECT_NEAR(rate, 1.14463, 0.15 * 1.14463);
+}
