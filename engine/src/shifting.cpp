@@ -24,25 +24,29 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
     std::vector<std::int32_t> used;
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
-      if (particles.kind[i] != Kind::fluid) continue;
-      Vec2 grad_c = Vec2::Zero();
+      if (particles.kind[i] != Kind::fluid || particles.is_interface(i)) continue;
+      Vec2 grad_c = Vec2::Zero(), towards_other = Vec2::Zero();
       offsets.clear();
       used.clear();
       for (std::int32_t j : neighbours.of(i)) {
-        if (particles.kind[j] == Kind::fluid && particles.phase[j] != particles.phase[i]) continue;
         const Vec2 d = domain.delta(particles.position[i], particles.position[j]);  // x_j - x_i
         const double r = d.norm();
         if (r >= h || r == 0.0) continue;
+        const bool other = particles.kind[j] == Kind::fluid && particles.phase[j] != particles.phase[i];
+        if (other) towards_other += d / r;
         const double q = r / h;
         const double dw_dq = -12.0 * q * (1.0 - q) * (1.0 - q);  // w = (1-q)^3 (1+3q)
         grad_c += volume * norm * dw_dq / h * (-d / r);            // grad_i W(|x_i - x_j|)
-        if (r < 2.5 * dx && particles.kind[j] != Kind::dummy) {
+        if (r < 2.5 * dx && particles.kind[j] != Kind::dummy && (!other || particles.is_interface(j))) {
           offsets.push_back(d);
           used.push_back(j);
         }
       }
       const double diffusion = coefficient * dx * particles.velocity[i].norm() * dt;
       Vec2 dr = -diffusion * grad_c;
+      // In the interface band only along the interface: no component towards the other phase.
+      const double t2 = towards_other.squaredNorm();
+      if (t2 > 0.0) dr -= (dr.dot(towards_other) / t2) * towards_other;
       const double len = dr.norm();
       if (len > cap) dr *= cap / len;
       shift[i] = dr;

@@ -59,9 +59,58 @@ State Simulation::initial_state(const CaseSpec& spec) {
   if (spec.fluids.size() == 2 && n > 0) {
     // Flag the interface of the initial state too (snapshot 0 shows it; step() re-identifies it).
     const double dx = spec.spacing;
-    const NeighbourList nb = find_neighbours(s.particles.position, spec.domain, spec.method.interface_radius * dx);
-    identify_interface(s.particles, spec.domain, nb, spec.fluids, dx, spec.method.interface_radius * dx,
-                       spec.method.interface_threshold, interface_layer_phase(spec.fluids));
+    const double rc = spec.method.interface_radius * dx;
+    const int layer = interface_layer_phase(spec.fluids);
+    ParticleSet& p = s.particles;
+    NeighbourList nb = find_neighbours(p.position, spec.domain, rc);
+    identify_interface(p, spec.domain, nb, spec.fluids, dx, rc, spec.method.interface_threshold, layer);
+    if (spec.method.snap_interface) {
+      // The interface passes through the layer's centres, which the lattice puts up to dx inside
+      // the denser fluid (a staircase: at 32 points per wavelength the capillary wave's 0.01
+      // amplitude became 0.0156). Move each layer particle along its normal (towards the
+      // other-phase neighbours) to where the fill's phase changes, by bisection.
+      const auto fill_phase = [&](const Vec2& x) {
+        const int k = fill_entry_at(spec, spec.domain.wrap(x));
+        return k < 0 ? -1 : spec.fill[k].fluid;
+      };
+      std::vector<Vec2> moved = p.position;
+      for (std::size_t i = 0; i < p.size(); ++i) {
+        if (!p.is_interface(i)) continue;
+        Vec2 towards = Vec2::Zero();
+        for (std::int32_t j : nb.of(i)) {
+          if (p.kind[j] != Kind::fluid || p.phase[j] == p.phase[i]) continue;
+          const Vec2 d = spec.domain.delta(p.position[i], p.position[j]);
+          towards += d / d.norm();
+        }
+        if (towards.squaredNorm() == 0.0) continue;
+        towards.normalize();
+        const Vec2 end = p.position[i] + rc * towards;
+        if (fill_phase(p.position[i]) != p.phase[i] || fill_phase(end) != 1 - p.phase[i]) continue;
+        double lo = 0.0, hi = 1.0;  // phase p.phase[i] at lo, the other at hi
+        for (int it = 0; it < 60; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          (fill_phase(p.position[i] + mid * rc * towards) == p.phase[i] ? lo : hi) = mid;
+        }
+        // Not closer than dx/2 to an other-phase particle: a Dirichlet interface value that near
+        // an ordinary particle amplifies its error in that particle's pressure gradient (seen
+        // on the capillary wave, where the staircase steps put snapped particles 0.05 dx from
+        // the other fluid). Such moves are halved until they keep that distance.
+        double step = lo * rc;
+        for (int halvings = 0; halvings < 8; ++halvings, step *= 0.5) {
+          const Vec2 target = p.position[i] + step * towards;
+          bool clear = true;
+          for (std::int32_t j : nb.of(i)) {
+            if (p.kind[j] != Kind::fluid || p.phase[j] == p.phase[i]) continue;
+            clear = clear && spec.domain.delta(target, p.position[j]).norm() >= 0.5 * dx;
+          }
+          if (clear) break;
+        }
+        moved[i] = spec.domain.wrap(p.position[i] + step * towards);
+      }
+      p.position = std::move(moved);
+      nb = find_neighbours(p.position, spec.domain, rc);
+      identify_interface(p, spec.domain, nb, spec.fluids, dx, rc, spec.method.interface_threshold, layer);
+    }
   }
   return s;
 }
@@ -81,11 +130,8 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
                      std::to_string(spec_.fluids.size()));
   }
   if (std::count(used.begin(), used.end(), 1) > 1) {
-    // Both are one-phase tools: remeshing would interpolate across the interface, and shifting
-    // with the other phase left out of the concentration gradient pushes interface particles
-    // across it.
+    // Remeshing would interpolate across the interface (shifting is phase-aware, shifting.hpp).
     if (spec_.method.remesh_interval > 0) throw InputError("Simulation: remeshing works with one fluid only");
-    if (spec_.method.shifting) throw InputError("Simulation: particle shifting works with one fluid only");
   }
   // A period shorter than twice the neighbour radius would let a particle meet another from both
   // sides at once; the minimum image then drops one of the two and the stencils are wrong.
@@ -215,10 +261,13 @@ const StepReport& Simulation::step(double max_dt) {
     u_star[i] = P.velocity[i];
     if (P.kind[i] != Kind::fluid) continue;
     if (phases == 2 && P.is_interface(i) && !high_viscosity) {
-      // Low-viscosity condition (seed §3.1, Zhou et al. 2017): the averaged viscous force.
+      // Low-viscosity condition (seed §3.1, Zhou et al. 2017): the averaged viscous force, taken
+      // as the mean viscosity times the two-sided Laplacian. The mean of the two one-sided
+      // Laplacians, each evaluated at the edge of its stencil, made the explicit step unstable
+      // (capillary wave, nu = 0.05, 32 per wavelength: blow-up at t = 0.2).
       const double nu0 = spec_.fluids[0].viscosity / spec_.fluids[0].density;
       const double nu1 = spec_.fluids[1].viscosity / spec_.fluids[1].density;
-      u_star[i] += dt * 0.5 * (nu0 * lap_side[i][0] + nu1 * lap_side[i][1]);
+      u_star[i] += dt * 0.5 * (nu0 + nu1) * lap_u[i];
     } else {
       const Fluid& f = spec_.fluids[P.phase[i]];
       u_star[i] += dt * (f.viscosity / f.density) * lap_u[i];

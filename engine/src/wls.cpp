@@ -1,5 +1,7 @@
 #include "mlpgr/wls.hpp"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstddef>
 #include <string>
@@ -35,13 +37,14 @@ bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coef
   check_h(h, who);
   check_size(coeff, offsets.size(), who, "coeff", false);
   const double inv_h = 1.0 / h;
+  const double r2_floor = sfdi_distance_floor * sfdi_distance_floor * h * h;
   double mxx = 0.0, mxy = 0.0, myy = 0.0;
   for (const Vec2& d : offsets) {
     const double r2 = d.squaredNorm();
     if (r2 == 0.0) continue;
     const double w = quartic_weight(std::sqrt(r2) * inv_h);
     if (w == 0.0) continue;
-    const double s = w / r2;
+    const double s = w / std::max(r2, r2_floor);
     mxx += s * d.x() * d.x();
     mxy += s * d.x() * d.y();
     myy += s * d.y() * d.y();
@@ -64,7 +67,7 @@ bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coef
       coeff[j].setZero();
       continue;
     }
-    const double s = w / r2;
+    const double s = w / std::max(r2, r2_floor);
     coeff[j] = Vec2(s * (ixx * d.x() + ixy * d.y()), s * (ixy * d.x() + iyy * d.y()));
   }
   return true;

@@ -148,7 +148,7 @@ TEST(TwoLayerHydrostatic, AtRestWithExactPiecewiseLinearPressureAfter1000Steps) 
 
 // rayleigh-taylor-linear coarsened to dx = 1/40 (validation.md asks 1/80, where scripts/validate.sh
 // measures it: n = 1.1467, +0.18 %). The coarse case's own tolerance: the rate fitted over
-// 0.2 <= t <= 1.2 within 15 % of 1.14463 (measured 1.0199, -10.9 %, at 1/40), and the amplitude grows.
+// 0.2 <= t <= 1.2 within 15 % of 1.14463 (measured 1.0199, -10.9 %, at 1/40).
 TEST(RayleighTaylorLinear, GrowthRateAtCoarseResolution) {
   TempDir tmp("rt-linear");
   std::ostringstream cmd;
@@ -162,4 +162,37 @@ TEST(RayleighTaylorLinear, GrowthRateAtCoarseResolution) {
   std::printf("rayleigh-taylor-linear, dx = 1/40: growth rate %.5f (exact viscous 1.14463, error %+.2f %%)\n", rate,
               100.0 * (rate / 1.14463 - 1.0));
   EXPECT_NEAR(rate, 1.14463, 0.15 * 1.14463);
+}
+
+// rayleigh-taylor coarsened: 30 x 60 and 40 x 80 particles to t = 1 (validation.md runs 60 x 120
+// and 120 x 240 to t = 5; scripts/validate.sh). Both runs finish, the spike falls and the bubble
+// rises from the initial +-0.15, and validation.md's convergence criterion holds between the two:
+// the tip heights at t = 1 differ by less than 0.05.
+TEST(RayleighTaylor, CoarseRunsToTimeOneWithConvergingTips) {
+  double tips[2][2] = {};
+  int k = 0;
+  for (const double dx : {1.0 / 30, 1.0 / 40}) {
+    TempDir tmp("rt");
+    std::ostringstream cmd;
+    cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("rayleigh-taylor")) << " --out " << q(tmp / "run")
+        << " --quiet --threads 2 --set particles.spacing=" << dx
+        << " --set time.end=1.0 --set output.snapshot_interval=0.5";
+    // (20 x 40 is too coarse for the criterion: its spike tip at t = 1 is 0.709 against 0.773 at
+    // 30 x 60 and 0.760 at 60 x 120.)
+    run_ok(cmd.str());
+    const Csv e = parse_csv(run_ok(q(bin("mlpgr-postproc")) + " extremes " + q(tmp / "run")));
+    ASSERT_EQ(e.rows.size(), 3u);
+    // The interface layer sits on lattice points of the heavy fluid, within a spacing of the curve.
+    EXPECT_NEAR(e.rows[0][e.col("y_min")], 0.85, dx);
+    EXPECT_NEAR(e.rows[0][e.col("y_max")], 1.15, dx);
+    EXPECT_NEAR(e.rows[2][e.col("time")], 1.0, 1e-9);
+    tips[k][0] = e.rows[2][e.col("y_min")];
+    tips[k][1] = e.rows[2][e.col("y_max")];
+    std::printf("rayleigh-taylor, dx = %.4f, t = 1: spike tip %.4f, bubble tip %.4f\n", dx, tips[k][0], tips[k][1]);
+    EXPECT_LT(tips[k][0], 0.85 - 0.05);
+    EXPECT_GT(tips[k][1], 1.15 + 0.03);
+    ++k;
+  }
+  EXPECT_LT(std::abs(tips[0][0] - tips[1][0]), 0.05);
+  EXPECT_LT(std::abs(tips[0][1] - tips[1][1]), 0.05);
 }

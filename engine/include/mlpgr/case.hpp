@@ -86,6 +86,10 @@ struct MethodOptions {
   /// (doubly periodic Taylor-Green at 1/64, a 1e4-particle box); docs/method.md §2.
   CentreTerm centre_term = CentreTerm::nodal;
   bool shifting = false;             ///< particle shifting (shifting.hpp), off by default
+  /// Two fluids: the initial interface layer is moved onto the fill boundary (Simulation::initial_state).
+  /// Off by measurement: on rayleigh-taylor-linear at dx = 1/80 it made the growth rate 1.037 (-9 %,
+  /// noisy amplitude) against 1.1467 (+0.18 %) without it.
+  bool snap_interface = false;
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx

@@ -5,8 +5,13 @@
 ///   dr_i = -D grad C_i,  C_i = sum_j dx^2 W(|x_i - x_j|),  D = A dx |u_i| dt,
 /// with W the normalised quartic spline of radius 2 dx, |dr_i| capped at 0.2 dx, and the velocity
 /// carried along by a first-order Taylor correction u_i += dr_i . grad u_i (quadratic WLS gradient).
-/// Off by default (method-notes §10); acts within one phase: a particle sees only its own phase's
-/// fluid particles and the walls, so it never pushes across an interface.
+/// Off by default (method-notes §10). The concentration counts every particle (both fluids, walls
+/// and dummies), so an interface does not look like a free surface; interface particles are not
+/// shifted, and in the interface band (an other-phase particle within 2 dx) the shift loses its
+/// component towards the other phase, so particles move along the interface, never across it
+/// (method-notes §10, "restricted to interior particles, with the interface-normal component
+/// removed inside the interface band"). The velocity correction uses the particle's own phase and
+/// the interface particles.
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/particles.hpp"
 

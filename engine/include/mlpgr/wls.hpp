@@ -18,7 +18,14 @@
 
 namespace mlpgr {
 
-/// Gradient coefficients: grad f_i = sum_j c_j (f_j - f_i), c_j = M^{-1} w_ij d_ij / r_ij^2.
+/// r_ij^2 in the SFDI weights is floored at (sfdi_distance_floor h)^2 (in M and in the coefficients
+/// alike, so linear f stay exact): a neighbour almost on top of particle i (an ordinary particle
+/// drifting onto an interface particle, whose pressure is a Dirichlet value) would otherwise
+/// amplify any error in f_j - f_i by h / r_ij (seen on Rayleigh-Taylor, a particle kicked out of
+/// the domain). On a lattice, and wherever r_ij >= h / 4, nothing changes.
+inline constexpr double sfdi_distance_floor = 0.25;
+
+/// Gradient coefficients: grad f_i = sum_j c_j (f_j - f_i), c_j = M^{-1} w_ij d_ij / max(r_ij, h/4)^2.
 /// Neighbours with |d_ij| >= h or d_ij = 0 get c_j = 0. Returns false (coefficients zeroed) when M is
 /// singular (fewer than two non-collinear neighbours), i.e. its condition exceeds max_condition.
 bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coeff,
