@@ -484,19 +484,40 @@ const StepReport& Simulation::step(double max_dt) {
             ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
           }
           if (!ok) {
-            fail(P.id[i], "singular Neumann stencil at wall particle");
-            continue;
+            // No usable stencil (only wall particles of this phase nearby, on a line): tie the
+            // pressure to the nearest particle of the phase hydrostatically,
+            // p_w - p_j = rho_a g . (x_w - x_j).
+            std::int32_t nearest = -1;
+            double best = std::numeric_limits<double>::infinity();
+            for (std::size_t k = 1; k < m; ++k) {
+              const std::int32_t j = nodes[k];
+              if (P.kind[j] == Kind::dummy) continue;
+              const double d2 = domain.delta(P.position[i], P.position[j]).squaredNorm();
+              if (d2 < best) {
+                best = d2;
+                nearest = j;
+              }
+            }
+            if (nearest < 0) {
+              fail(P.id[i], "singular Neumann stencil at wall particle");
+              continue;
+            }
+            row.emplace_back(r, 1.0);
+            row.emplace_back(slot[nearest][a], -1.0);
+            rhs[r] = rho * spec_.gravity.dot(domain.delta(P.position[nearest], P.position[i]));
+            identity_centre = true;
+          } else {
+            const Vec2& nrm = walls_.normal[i];
+            double diag = 0.0;
+            for (std::size_t k = 0; k < used.size(); ++k) {
+              const double c = grad[k].dot(nrm);
+              row.emplace_back(slot[used[k]][a], c);
+              diag -= c;
+            }
+            row.emplace_back(r, diag);
+            rhs[r] = rho * spec_.gravity.dot(nrm);
+            mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
           }
-          const Vec2& nrm = walls_.normal[i];
-          double diag = 0.0;
-          for (std::size_t k = 0; k < used.size(); ++k) {
-            const double c = grad[k].dot(nrm);
-            row.emplace_back(slot[used[k]][a], c);
-            diag -= c;
-          }
-          row.emplace_back(r, diag);
-          rhs[r] = rho * spec_.gravity.dot(nrm);
-          mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
         }
       }
       if (identity_centre) {

@@ -196,3 +196,44 @@ TEST(RayleighTaylor, CoarseRunsToTimeOneWithConvergingTips) {
   EXPECT_LT(std::abs(tips[0][0] - tips[1][0]), 0.05);
   EXPECT_LT(std::abs(tips[0][1] - tips[1][1]), 0.05);
 }
+
+// The jump conditions matter: the capillary wave at nu = 0.05 (validation.md's HV/LV comparison,
+// seed Fig. 9) at 32 points per wavelength to omega_0 t = 10, once with the high-viscosity
+// condition (Eq. 14 and the normal viscous stress jump) and once with the low-viscosity one. If the
+// interface rows were plain continuity the two would coincide; they must differ by more than 5 %
+// of a0 somewhere, and the high-viscosity run must be the closer to Prosperetti's solution.
+// (Both errors are still large at this resolution: measured relative L2 0.312 and 0.344.)
+TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
+  TempDir tmp("hv-lv");
+  const std::string pp = q(bin("mlpgr-postproc"));
+  run_ok(pp + " reference capillary-wave --density-l 100 --density-k 100 --kinematic-viscosity 0.05 "
+              "--surface-tension 30 --wavelength 1 --amplitude 0.01 --t-end 1.64 --dt 0.01 --out " +
+         q(tmp / "ref.csv"));
+  double l2[2] = {};
+  std::vector<double> amp[2];
+  int k = 0;
+  for (const std::string jc : {"high-viscosity", "low-viscosity"}) {
+    std::ostringstream cmd;
+    cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("capillary-wave")) << " --out " << q(tmp / jc)
+        << " --quiet --threads 2 --set particles.spacing=0.03125 --set fluids.lower.kinematic_viscosity=0.05"
+        << " --set fluids.upper.kinematic_viscosity=0.05 --set method.jump_condition=" << jc
+        << " --set time.end=1.64 --set output.snapshot_interval=0.02";
+    run_ok(cmd.str());
+    run_ok(pp + " amplitude " + q(tmp / jc) + " --x 0.25 --out " + q(tmp / (jc + ".csv")));
+    const Csv c = parse_csv(run_ok(pp + " compare " + q(tmp / (jc + ".csv")) + " --reference " + q(tmp / "ref.csv") +
+                                   " --column amplitude --scale 0.01"));
+    ASSERT_EQ(c.rows.size(), 1u);
+    l2[k] = c.rows[0][c.col("relative_l2_error")];
+    const Csv a = read_csv(tmp / (jc + ".csv"));
+    for (const auto& r : a.rows) amp[k].push_back(r[a.col("amplitude")]);
+    ++k;
+  }
+  ASSERT_EQ(amp[0].size(), amp[1].size());
+  double diff = 0.0;
+  for (std::size_t i = 0; i < amp[0].size(); ++i) diff = std::max(diff, std::abs(amp[0][i] - amp[1][i]));
+  std::printf("capillary wave nu = 0.05, 32 per wavelength, omega_0 t <= 10: relative L2 HV %.4f, LV %.4f; "
+              "max |a_HV - a_LV| / a0 = %.4f\n",
+              l2[0], l2[1], diff / 0.01);
+  EXPECT_GT(diff, 0.05 * 0.01);
+  EXPECT_LT(l2[0], l2[1]);
+}
