@@ -4,6 +4,8 @@
 // coarse case can meet them, and say so where they are the coarse case's own.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -236,4 +238,33 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
               l2[0], l2[1], diff / 0.01);
   EXPECT_GT(diff, 0.05 * 0.01);
   EXPECT_LT(l2[0], l2[1]);
+}
+
+// A resumed two-phase run equals an uninterrupted one (the interface flags, wall phases and the
+// second pressures are part of the checkpoint): rayleigh-taylor at 30 x 60 to t = 1, once straight
+// through and once stopped by --max-wall and resumed; every history column but the wall-clock ones
+// must agree exactly.
+TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
+  TempDir tmp("rt-resume");
+  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("rayleigh-taylor")) +
+                           " --quiet --threads 2 --set particles.spacing=0.03333333333333333"
+                           " --set output.snapshot_interval=0.25 --set time.end=1.0 --out ";
+  run_ok(base + q(tmp / "straight"));
+  // Interrupted by its wall-time limit (exit 75, a checkpoint at a step boundary), then resumed.
+  int status = 0;
+  run(base + q(tmp / "resumed") + " --max-wall 1", status);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 75) << "the run was expected to stop at its 1 s wall-time limit";
+  run_ok(q(bin("mlpgr-runner")) + " resume " + q(tmp / "resumed") + " --quiet --threads 2");
+  const Csv a = read_csv(tmp / "straight" / "history.csv");
+  const Csv b = read_csv(tmp / "resumed" / "history.csv");
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  ASSERT_GT(a.rows.size(), 10u);
+  for (const std::string name : {"step", "time", "dt", "max_speed", "kinetic_energy", "area_heavy", "area_light",
+                                 "solver_iterations", "solver_residual"}) {
+    const std::size_t ca = a.col(name), cb = b.col(name);
+    for (std::size_t r = 0; r < a.rows.size(); ++r) {
+      ASSERT_EQ(a.rows[r][ca], b.rows[r][cb]) << name << " differs at row " << r;
+    }
+  }
 }
