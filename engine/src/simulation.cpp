@@ -276,17 +276,16 @@ const StepReport& Simulation::step(double max_dt) {
   rep.timings.viscous = wall_clock() - t0;
 
   // 5. Unknowns ("slots"): one pressure per fluid and wall particle for its own phase, and one more
-  //    for the other phase at interface particles (method-notes §5.4) and at contact points, the
-  //    wall particles of the interface layer's phase within the interface radius of the other
-  //    fluid, where the interface meets a wall: there p_0 - p_1 = 0 (no tension or normal viscous
-  //    stress at walls). Dummy pressures are tied to their anchor wall particle,
-  //    p_d = p_w + rho_a g . (x_d - x_w), in the anchor's slot of the same phase a; a dummy whose
-  //    anchor has no phase-a pressure is not in phase a's stencils. (A Neumann row for the second
-  //    pressure of every wall particle near both fluids left that pressure nearly undetermined:
-  //    errors of 1e-2 on the hydrostatic two-layer case.)
+  //    for the other phase at interface particles (method-notes §5.4). A wall particle has only
+  //    its own phase's pressure, so it is in that phase's stencils only; where the interface meets
+  //    a wall the other phase sees the interface particles instead. (A second pressure on wall
+  //    particles next to the other fluid failed both ways: with a Neumann row it was nearly
+  //    undetermined, errors of 1e-2 on the hydrostatic two-layer case; tied to the first pressure,
+  //    p_0 = p_1, it is wrong by (rho_0 - rho_1) g delta when the interface is delta away, and
+  //    kicked the light particles at Rayleigh-Taylor's side walls.) Dummy pressures are tied to
+  //    their anchor wall particle, p_d = p_w + rho_a g . (x_d - x_w), in the anchor's phase a; a
+  //    dummy is in phase a's stencils only when its anchor is.
   t0 = wall_clock();
-  const int layer_phase = interface_layer_phase(spec_.fluids);
-  const double rc = spec_.method.interface_radius * dx;
   std::vector<std::array<std::int64_t, 2>> slot(n, {-1, -1});
   std::vector<std::int64_t> particle_of;
   std::vector<int> phase_of;
@@ -298,13 +297,6 @@ const StepReport& Simulation::step(double max_dt) {
     phase_of.push_back(own);
     bool other = false;
     if (phases == 2 && P.kind[i] == Kind::fluid) other = P.is_interface(i);
-    if (phases == 2 && P.kind[i] == Kind::wall && own == layer_phase) {
-      // A contact point: a wall particle of the interface layer's phase next to the other fluid.
-      for (std::int32_t j : nb.of(i)) {
-        other = other || (P.kind[j] == Kind::fluid && P.phase[j] != own &&
-                          domain.delta(P.position[i], P.position[j]).squaredNorm() < rc * rc);
-      }
-    }
     if (other) {
       slot[i][1 - own] = static_cast<std::int64_t>(particle_of.size());
       particle_of.push_back(i);
@@ -449,12 +441,7 @@ const StepReport& Simulation::step(double max_dt) {
         rhs[r] = b;
         row.emplace_back(lambda_column, -0.25 * ri * ri);
       } else {
-        if (a != P.phase[i]) {
-          // Contact point (a wall particle's second pressure): p_0 - p_1 = 0.
-          row.emplace_back(r, 1.0);
-          row.emplace_back(slot[i][P.phase[i]], -1.0);
-          identity_centre = true;
-        } else {
+        {
           // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
           // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
           offsets.clear();
