@@ -104,8 +104,8 @@ def rt(build, queue, lines, out_path):
               "60 x 120 and 120 x 240 particles to t = 5. Acceptance: both runs reach t = 5; the spike (lowest) "
               "and bubble (highest) interface particle heights (`mlpgr-postproc extremes`) at t = 1, 3, 5 differ "
               "by less than 0.05 between the two resolutions.", "",
-              "| particles | state | reached t | wall time (s) | spike / bubble at t = 1 | t = 3 | t = 5 |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+              "| particles | state | reached t | last max speed | wall time (s) | spike / bubble at t = 1 | t = 3 | t = 5 |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     tips = {}
     plots = []
     for run in sorted(glob.glob(os.path.join(queue, "jobs", "rayleigh-taylor_*", "run"))):
@@ -133,9 +133,11 @@ def rt(build, queue, lines, out_path):
         plots.append(f"![{os.path.basename(figures)}]({rel}/rayleigh_taylor_particles.png)")
         cells = [f"{at[k][0]:.4f} / {at[k][1]:.4f}" if k in at else "not reached" for k in (1.0, 3.0, 5.0)]
         n = round(1 / dx)
-        lines.append(f"| {n} x {2 * n} | {state} | {t:.4g} | {wall:.0f} | " + " | ".join(cells) + " |")
+        h = history(run)
+        speed = float(h[-1]["max_speed"]) if h else float("nan")
+        lines.append(f"| {n} x {2 * n} | {state} | {t:.4g} | {fmt(speed, 3)} | {wall:.0f} | " + " | ".join(cells) + " |")
         if state != "done" and msg:
-            lines.append(f"|  | {msg} |  |  |  |  |  |")
+            lines.append(f"|  | {msg} |  |  |  |  |  |  |")
     if len(tips) == 2:
         coarse, fine = (tips[k] for k in sorted(tips, reverse=True))
         lines += ["", "| t | spike difference | bubble difference | pass |", "| --- | --- | --- | --- |"]

@@ -224,6 +224,15 @@ const StepReport& Simulation::step(double max_dt) {
   rep.dt = time_step(spec_, max_speed, max_dt);
   const double dt = rep.dt.chosen;
   if (!(dt > 0.0)) throw NumericalError(where(state_, dt) + ": time step is not positive");
+  // A blown-up run would otherwise crawl on with dt -> 0 for ever (seen on Rayleigh-Taylor:
+  // dt = 3e-15 at |u| = 2e12): stop once the advective limit is a millionth of the physical ones.
+  const double physical = std::min({rep.dt.viscous, rep.dt.gravity, rep.dt.capillary});
+  if (std::isfinite(physical) && spec_.time.fixed_dt <= 0.0 && rep.dt.advective < 1e-6 * physical) {
+    std::ostringstream o;
+    o << where(state_, dt) << ": the flow has blown up (max speed " << max_speed << ", advective time step "
+      << rep.dt.advective << " against " << physical << " for the viscous, gravity and capillary limits)";
+    throw NumericalError(o.str());
+  }
 
   // 4. Intermediate velocity, seed Eq. (3) without gravity: u* = u^n + dt nu lap u^n. Gravity is
   //    added in the correction; since div g = 0 the PPE is unchanged and the wall Neumann condition

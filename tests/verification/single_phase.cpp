@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <numbers>
+#include <string>
 
 #include "mlpgr/errors.hpp"
 #include "mlpgr/simulation.hpp"
@@ -222,4 +223,25 @@ TEST(LinearSolve, FailedIterativeSolveFallsBackOrStops) {
         for (int s = 0; s < 20; ++s) sim.step();
       },
       mlpgr::NumericalError);
+}
+
+// A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
+TEST(BlowUp, StopsWhenTheAdvectiveStepCollapses) {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 20);
+  c.gravity = Vec2(0, -9.81);
+  auto st = Simulation::initial_state(c);
+  for (std::size_t i = 0; i < st.particles.size(); ++i) {
+    if (st.particles.kind[i] == Kind::fluid) {
+      st.particles.velocity[i] = Vec2(1e9, 0.0);  // dt_adv = 1.25e-11 against 0.0178 (gravity)
+      break;
+    }
+  }
+  Simulation sim(c, st);
+  try {
+    sim.step();
+    ADD_FAILURE() << "expected a NumericalError";
+  } catch (const mlpgr::NumericalError& e) {
+    EXPECT_NE(std::string(e.what()).find("blown up"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(sim.state().step, 0);  // not advanced
 }
