@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "../common/temp_dir.hpp"
 #include "run_dir.hpp"
 #include "store.hpp"
 
@@ -34,26 +35,7 @@ inline fs::path source_dir() { return fs::path(MLPGR_SOURCE_DIR); }
 
 inline fs::path case_file(const std::string& name) { return source_dir() / "cases" / (name + ".json"); }
 
-/// A fresh directory under the system's temporary directory, removed when the object goes.
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag) {
-    std::string pattern = (fs::temp_directory_path() / ("mlpgr-" + tag + "-XXXXXX")).string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] const fs::path& path() const { return path_; }
-  [[nodiscard]] fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
+using TempDir = test_common::TempDir;
 
 inline std::string read_file(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

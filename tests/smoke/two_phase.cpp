@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "../common/temp_dir.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -23,24 +25,7 @@ fs::path bin(const std::string& name) { return fs::canonical("/proc/self/exe").p
 
 fs::path case_file(const std::string& name) { return fs::path(MLPGR_SOURCE_DIR) / "cases" / (name + ".json"); }
 
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag) {
-    std::string pattern = (fs::temp_directory_path() / ("mlpgr-" + tag + "-XXXXXX")).string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] fs::path operator/(const std::string& n) const { return path_ / n; }
-
- private:
-  fs::path path_;
-};
+using test_common::TempDir;
 
 /// Runs a command; its stdout, and the exit status in `status`.
 std::string run(const std::string& cmd, int& status) {
