@@ -450,70 +450,68 @@ const StepReport& Simulation::step(double max_dt) {
         rhs[r] = b;
         row.emplace_back(lambda_column, -0.25 * ri * ri);
       } else {
-        {
-          // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
-          // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
+        // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
+        // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
+        offsets.clear();
+        std::vector<std::int32_t>& used = scratch.nodes;
+        used.clear();
+        for (std::size_t k = 1; k < m; ++k) {
+          const std::int32_t j = nodes[k];
+          if (P.kind[j] == Kind::dummy) continue;
+          const Vec2 d = domain.delta(P.position[i], P.position[j]);
+          if (d.squaredNorm() >= rs * rs) continue;
+          offsets.push_back(d);
+          used.push_back(j);
+        }
+        grad.resize(offsets.size());
+        bool ok = wls_quadratic(offsets, rs, grad, {});
+        if (!ok) ok = sfdi_gradient(offsets, rs, grad);
+        if (!ok) {
+          // Last resort: the SFDI gradient over the whole neighbour list.
           offsets.clear();
-          std::vector<std::int32_t>& used = scratch.nodes;
           used.clear();
+          for (std::size_t k = 1; k < m; ++k) {
+            if (P.kind[nodes[k]] == Kind::dummy) continue;
+            offsets.push_back(domain.delta(P.position[i], P.position[nodes[k]]));
+            used.push_back(nodes[k]);
+          }
+          grad.resize(offsets.size());
+          ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
+        }
+        if (!ok) {
+          // No usable stencil (only wall particles of this phase nearby, on a line): tie the
+          // pressure to the nearest particle of the phase hydrostatically,
+          // p_w - p_j = rho_a g . (x_w - x_j).
+          std::int32_t nearest = -1;
+          double best = std::numeric_limits<double>::infinity();
           for (std::size_t k = 1; k < m; ++k) {
             const std::int32_t j = nodes[k];
             if (P.kind[j] == Kind::dummy) continue;
-            const Vec2 d = domain.delta(P.position[i], P.position[j]);
-            if (d.squaredNorm() >= rs * rs) continue;
-            offsets.push_back(d);
-            used.push_back(j);
+            const double d2 = domain.delta(P.position[i], P.position[j]).squaredNorm();
+            if (d2 < best) {
+              best = d2;
+              nearest = j;
+            }
           }
-          grad.resize(offsets.size());
-          bool ok = wls_quadratic(offsets, rs, grad, {});
-          if (!ok) ok = sfdi_gradient(offsets, rs, grad);
-          if (!ok) {
-            // Last resort: the SFDI gradient over the whole neighbour list.
-            offsets.clear();
-            used.clear();
-            for (std::size_t k = 1; k < m; ++k) {
-              if (P.kind[nodes[k]] == Kind::dummy) continue;
-              offsets.push_back(domain.delta(P.position[i], P.position[nodes[k]]));
-              used.push_back(nodes[k]);
-            }
-            grad.resize(offsets.size());
-            ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
+          if (nearest < 0) {
+            fail(P.id[i], "singular Neumann stencil at wall particle");
+            continue;
           }
-          if (!ok) {
-            // No usable stencil (only wall particles of this phase nearby, on a line): tie the
-            // pressure to the nearest particle of the phase hydrostatically,
-            // p_w - p_j = rho_a g . (x_w - x_j).
-            std::int32_t nearest = -1;
-            double best = std::numeric_limits<double>::infinity();
-            for (std::size_t k = 1; k < m; ++k) {
-              const std::int32_t j = nodes[k];
-              if (P.kind[j] == Kind::dummy) continue;
-              const double d2 = domain.delta(P.position[i], P.position[j]).squaredNorm();
-              if (d2 < best) {
-                best = d2;
-                nearest = j;
-              }
-            }
-            if (nearest < 0) {
-              fail(P.id[i], "singular Neumann stencil at wall particle");
-              continue;
-            }
-            row.emplace_back(r, 1.0);
-            row.emplace_back(slot[nearest][a], -1.0);
-            rhs[r] = rho * spec_.gravity.dot(domain.delta(P.position[nearest], P.position[i]));
-            identity_centre = true;
-          } else {
-            const Vec2& nrm = walls_.normal[i];
-            double diag = 0.0;
-            for (std::size_t k = 0; k < used.size(); ++k) {
-              const double c = grad[k].dot(nrm);
-              row.emplace_back(slot[used[k]][a], c);
-              diag -= c;
-            }
-            row.emplace_back(r, diag);
-            rhs[r] = rho * spec_.gravity.dot(nrm);
-            mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
+          row.emplace_back(r, 1.0);
+          row.emplace_back(slot[nearest][a], -1.0);
+          rhs[r] = rho * spec_.gravity.dot(domain.delta(P.position[nearest], P.position[i]));
+          identity_centre = true;
+        } else {
+          const Vec2& nrm = walls_.normal[i];
+          double diag = 0.0;
+          for (std::size_t k = 0; k < used.size(); ++k) {
+            const double c = grad[k].dot(nrm);
+            row.emplace_back(slot[used[k]][a], c);
+            diag -= c;
           }
+          row.emplace_back(r, diag);
+          rhs[r] = rho * spec_.gravity.dot(nrm);
+          mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
         }
       }
       if (identity_centre) {
