@@ -37,11 +37,12 @@ target_link_libraries(mlpgr-runner PRIVATE mlpgr_runner_lib CLI11::CLI11)
 
 set(MLPGR_TEST_LIBS_runner mlpgr_runner_lib PARENT_SCOPE)
 
-# tests/runner/manifest.cpp and run_*.cpp also run the built mlpgr-runner; make sure it exists when
+# tests/runner/manifest.cpp, slurm.cpp and run_*.cpp also run the built mlpgr-runner; make sure it exists when
 # those tests are built. The test targets are defined later (tests/), hence the deferred call at the
 # end of the project.
 function(_mlpgr_runner_test_dependencies)
-  file(GLOB _runner_tests "${PROJECT_SOURCE_DIR}/tests/runner/manifest.cpp" "${PROJECT_SOURCE_DIR}/tests/runner/run_*.cpp")
+  file(GLOB _runner_tests "${PROJECT_SOURCE_DIR}/tests/runner/manifest.cpp" "${PROJECT_SOURCE_DIR}/tests/runner/slurm.cpp"
+       "${PROJECT_SOURCE_DIR}/tests/runner/run_*.cpp")
   foreach(_src IN LISTS _runner_tests)
     get_filename_component(_name "${_src}" NAME_WE)
     if(TARGET test_runner_${_name})

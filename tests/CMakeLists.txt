@@ -14,3 +14,10 @@ foreach(label IN ITEMS unit verification smoke runner postproc)
     gtest_discover_tests(${target} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
   endforeach()
 endforeach()
+
+# The Slurm test (issue 9): a real single-node Slurm, started and stopped by the script itself. It
+# needs root (it installs slurm-wlm and munge if missing); elsewhere, or with MLPGR_SKIP_SLURM=1, it
+# exits 77 and ctest reports it as skipped.
+add_test(NAME slurm_requeue_bit_exact
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/slurm/run.sh" "${CMAKE_BINARY_DIR}" "${CMAKE_SOURCE_DIR}")
+set_tests_properties(slurm_requeue_bit_exact PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)

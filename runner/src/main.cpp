@@ -17,6 +17,7 @@
 #include "mlpgr/version.hpp"
 #include "queue.hpp"
 #include "run.hpp"
+#include "slurm.hpp"
 #include "store.hpp"
 
 namespace {
@@ -160,6 +161,36 @@ Subcommand add_queue(CLI::App& app) {
           }};
 }
 
+/// `slurm CASE.json... --out DIR [...]`: sbatch job arrays (slurm.hpp).
+Subcommand add_slurm(CLI::App& app) {
+  auto o = std::make_shared<mlpgr::runner::SlurmOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "slurm",
+      "Write sbatch job arrays (one task per sweep job) that checkpoint before the time limit and requeue "
+      "themselves until done");
+  sub->add_option("case", o->manifests, "Case manifests (a \"sweep\" gives one array task per combination)")
+      ->required();
+  sub->add_option("--out", o->out, "Directory for DIR/<case>.sbatch and DIR/<case>/{cases,runs,logs}")
+      ->required()
+      ->type_name("DIR");
+  sub->add_option("--set", o->sets, "Override a value of every manifest by its dotted path, KEY=VALUE; repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+  sub->add_option("--time", o->time, "Time limit of each task (sbatch --time: MM, HH:MM:SS, D-HH:MM, ...)")
+      ->capture_default_str();
+  sub->add_option("--partition", o->partition, "Slurm partition (default: the cluster's)");
+  sub->add_option("--account", o->account, "Slurm account (default: yours)");
+  sub->add_option("--cpus-per-task", o->cpus_per_task, "CPUs per task, also the runner's --threads")
+      ->capture_default_str();
+  sub->add_option("--signal-lead", o->signal_lead,
+                  "Seconds before the time limit at which Slurm sends SIGUSR1 (the runner then checkpoints)")
+      ->type_name("SECONDS")
+      ->capture_default_str();
+  sub->add_option("--max-restarts", o->max_restarts, "Requeues per task at most")->capture_default_str();
+  sub->add_flag("--submit", o->submit, "Submit the scripts with sbatch and print the job ids");
+  return {sub, [o]() { return mlpgr::runner::slurm_command(*o, std::cout); }};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -169,7 +200,7 @@ int main(int argc, char** argv) {
                        std::string("mlpgr-runner ") + mlpgr::version + " (git " + mlpgr::git_commit + ")");
   app.require_subcommand(0, 1);
   const std::vector<Subcommand> subcommands = {add_validate(app), add_run(app), add_resume(app),
-                                               add_status(app), add_queue(app)};
+                                               add_status(app), add_queue(app), add_slurm(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

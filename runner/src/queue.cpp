@@ -46,18 +46,6 @@ struct Job {
 
 fs::path jobs_dir(const fs::path& q) { return q / "jobs"; }
 
-/// A file-system friendly job name: letters, digits and ._+- kept, anything else becomes '_'.
-std::string safe_name(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    const bool ok =
-        std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-' || c == '+';
-    out += ok ? c : '_';
-  }
-  if (out.empty() || out[0] == '.') out.insert(out.begin(), 'j');
-  return out;
-}
-
 json read_json(const fs::path& file) {
   const std::string text = read_text_file(file);
   try {
@@ -202,7 +190,7 @@ int queue_add(const fs::path& q, std::span<const std::string> manifests, std::os
       out << "already queued: " << same->name << " (hash " << p.job.resolved.hash << "), skipped\n";
       continue;
     }
-    const std::string base = safe_name(p.job.resolved.spec.name);
+    const std::string base = safe_file_name(p.job.resolved.spec.name);
     // The job is assembled under a hidden name and renamed into place, so no reader sees half a job.
     const fs::path staging = jobs_dir(q) / ("." + base + ".adding." + std::to_string(::getpid()));
     fs::remove_all(staging);

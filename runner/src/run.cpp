@@ -22,6 +22,7 @@
 #include "progress.hpp"
 #include "run_dir.hpp"
 #include "signals.hpp"
+#include "slurm.hpp"
 #include "store.hpp"
 
 namespace mlpgr::runner {
@@ -114,7 +115,8 @@ bool only_end_time_differs(json a, json b) {
 bool usable_as_new_run_dir(const fs::path& dir) {
   for (const auto& e : fs::directory_iterator(dir)) {
     const std::string n = e.path().filename().string();
-    if (n != "lock" && n != "log.txt") return false;
+    // slurm.json: a Slurm job script records its task before the runner starts (slurm.hpp).
+    if (n != "lock" && n != "log.txt" && n != slurm_record_file) return false;
   }
   return true;
 }
@@ -552,9 +554,21 @@ int run_command(const RunOptions& options) {
 std::string status_line(const fs::path& run_dir) {
   const RunPaths paths{run_dir};
   const auto st = read_status(paths);
+  const auto slurm = read_slurm_record(run_dir);
+  // A run of a Slurm job array (slurm.hpp): the job script's record says what the scheduler does.
+  std::string slurm_note;
+  if (slurm) {
+    slurm_note = "  slurm " + slurm->job + ", " + std::to_string(slurm->restarts) +
+                 (slurm->restarts == 1 ? " restart" : " restarts");
+  }
   if (!st) {
     std::error_code ec;
-    if (fs::exists(paths.case_json(), ec)) return run_dir.string() + ": starting (no status yet)";
+    if (slurm && slurm->state == "failed") {
+      return run_dir.string() + ": failed before the run started" + slurm_note + "  (" + slurm->message + ")";
+    }
+    if (fs::exists(paths.case_json(), ec) || slurm) {
+      return run_dir.string() + ": starting (no status yet)" + slurm_note;
+    }
     throw InputError(run_dir.string() + ": not a run directory (no status.json)");
   }
   std::string state = st->state;
@@ -568,14 +582,30 @@ std::string status_line(const fs::path& run_dir) {
       eta = "  ETA " + format_duration(st->eta_s);
     }
   }
+  std::string why = state == "failed" ? st->message : std::string();
+  if (slurm && state != "done" && state != "failed" && state != "running") {
+    // The runner stopped with a checkpoint; what happens next is the job script's decision.
+    if (slurm->state == "requeued") {
+      state = "requeued";
+    } else if (slurm->state == "failed") {
+      state = "failed";
+      why = slurm->message;
+    } else if (slurm->state == "interrupted") {
+      why = slurm->message;
+    }
+  }
   char buf[160];
   std::snprintf(buf, sizeof buf, "  t = %.6g / %.6g  step %lld", st->time, st->t_end,
                 static_cast<long long>(st->step));
   std::string line = run_dir.string() + ": " + st->case_name + "  " + state + buf + "  checkpoint " +
-                     (st->last_checkpoint.empty() ? std::string("none") : st->last_checkpoint) + eta;
-  if (state == "failed" && !st->message.empty()) line += "  (" + st->message + ")";
-  if (state == "interrupted" && eta.empty() && !st->message.empty()) {
-    line += "  (" + st->message.substr(0, st->message.find(" at step")) + ")";  // the reason only
+                     (st->last_checkpoint.empty() ? std::string("none") : st->last_checkpoint) + eta + slurm_note;
+  if (state == "failed" && !why.empty()) line += "  (" + why + ")";
+  if (state == "interrupted" && eta.empty()) {
+    if (!why.empty()) {
+      line += "  (" + why + ")";
+    } else if (!st->message.empty()) {
+      line += "  (" + st->message.substr(0, st->message.find(" at step")) + ")";  // the reason only
+    }
   }
   return line;
 }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -80,6 +81,17 @@ std::string read_text_file(const fs::path& path) {
   s << in.rdbuf();
   if (in.bad()) throw InputError(path.string() + ": read error");
   return s.str();
+}
+
+std::string safe_file_name(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    const bool ok =
+        std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-' || c == '+';
+    out += ok ? c : '_';
+  }
+  if (out.empty() || out[0] == '.') out.insert(out.begin(), 'j');
+  return out;
 }
 
 std::string format_double(double v) {

@@ -21,6 +21,10 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view text)
 /// The whole file as text. Throws InputError naming the file when it cannot be read.
 [[nodiscard]] std::string read_text_file(const std::filesystem::path& path);
 
+/// A file-system (and shell) friendly name for a job: letters, digits and ._+- kept, anything else
+/// becomes '_'; a name that would be empty or hidden gets a leading 'j'.
+[[nodiscard]] std::string safe_file_name(const std::string& s);
+
 /// Shortest decimal text that reads back as the same double (std::to_chars), e.g. "0.1", "1e-08".
 [[nodiscard]] std::string format_double(double v);
 

@@ -171,6 +171,9 @@ class Writer {
     // read by hand) rather than moving to dense storage past HDF5's default of 8.
     check(H5Pset_link_phase_change(fcpl.get(), 64, 48), "file creation properties");
     check(H5Pset_attr_phase_change(fcpl.get(), 32, 24), "file creation properties");
+    // No access/modification times in the object headers: the same state gives the same bytes
+    // (a resumed run's snapshots compare equal to an uninterrupted run's with cmp).
+    check(H5Pset_obj_track_times(fcpl.get(), false), "file creation properties");
     PlistHandle fapl(check(H5Pcreate(H5P_FILE_ACCESS), "file access properties"));
     // The 1.10 file format: superblock, object headers and chunk indexes all carry checksums.
     check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V110, H5F_LIBVER_LATEST), "file access properties");
@@ -223,6 +226,7 @@ class Writer {
     PlistHandle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), what));
     check(H5Pset_chunk(dcpl.get(), rank, chunk.data()), what);
     check(H5Pset_fletcher32(dcpl.get()), what);
+    check(H5Pset_obj_track_times(dcpl.get(), false), what);
     DatasetHandle dset(check(H5Dcreate2(file_.get(), name.c_str(), file_type(data), space.get(), H5P_DEFAULT,
                                         dcpl.get(), H5P_DEFAULT),
                              what));
