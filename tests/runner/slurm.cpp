@@ -5,6 +5,9 @@
 // `status` makes of each. The real Slurm test is tests/slurm/run.sh.
 #include "slurm.hpp"
 
+#include <fcntl.h>
+#include <spawn.h>
+
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -176,14 +179,23 @@ class JobScript : public ::testing::Test {
     for (auto& a : all) argv.push_back(a.data());
     argv.push_back(nullptr);
     const fs::path output = tmp_ / ("task" + std::to_string(task) + ".out");
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      if (!freopen(output.c_str(), "a", stdout)) ::_exit(126);
-      ::dup2(1, 2);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, output.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid = 0;
+    const int error = ::posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (error != 0) throw std::runtime_error("cannot start bash: " + std::string(std::strerror(error)));
     return pid;
+  }
+
+  /// One segment of array task 1, started after `restarts` requeues and sent `sig` once it is
+  /// stepping. Returns the batch shell's exit code.
+  int segment(int restarts, int sig) {
+    const pid_t pid = start(1, restarts);
+    signal_when_running(pid, 1, sig);
+    return wait_exit(pid);
   }
 
   fs::path run_dir(int task) const { return tmp_ / "out" / "chan" / "runs" / names_[task]; }
@@ -227,9 +239,7 @@ TEST_F(JobScript, AFinishedRunIsRecordedDoneWithoutRequeue) {
 
 TEST_F(JobScript, UsrOneCheckpointsAndRequeuesSigtermDoesNotAndMaxRestartsStops) {
   // Segment 1: Slurm's warning -> the runner checkpoints (75) -> the task requeues itself.
-  pid_t pid = start(1, 0);
-  signal_when_running(pid, 1, SIGUSR1);
-  EXPECT_EQ(wait_exit(pid), 0) << output(1);
+  EXPECT_EQ(segment(0, SIGUSR1), 0) << output(1);
   EXPECT_EQ(scontrol_calls(), "requeue 77_1\n");
   json rec = record(1);
   EXPECT_EQ(rec["state"], "requeued");
@@ -241,9 +251,7 @@ TEST_F(JobScript, UsrOneCheckpointsAndRequeuesSigtermDoesNotAndMaxRestartsStops)
   EXPECT_TRUE(contains(line, "slurm 77_1, 1 restart")) << line;
 
   // Segment 2 resumes; SIGTERM (scancel) checkpoints too, but the task is not requeued.
-  pid = start(1, 1);
-  signal_when_running(pid, 1, SIGTERM);
-  EXPECT_EQ(wait_exit(pid), 75) << output(1);
+  EXPECT_EQ(segment(1, SIGTERM), 75) << output(1);
   EXPECT_EQ(scontrol_calls(), "requeue 77_1\n");
   EXPECT_TRUE(contains(output(1), "restart 1: resuming")) << output(1);
   EXPECT_TRUE(contains(read_file(run_dir(1) / "log.txt"), "resuming from checkpoints/"));
@@ -254,9 +262,7 @@ TEST_F(JobScript, UsrOneCheckpointsAndRequeuesSigtermDoesNotAndMaxRestartsStops)
   EXPECT_TRUE(contains(line, "not requeued")) << line;
 
   // Segment 3, after --max-restarts 2 requeues: checkpointed, not requeued, exit 75.
-  pid = start(1, 2);
-  signal_when_running(pid, 1, SIGUSR1);
-  EXPECT_EQ(wait_exit(pid), 75) << output(1);
+  EXPECT_EQ(segment(2, SIGUSR1), 75) << output(1);
   EXPECT_EQ(scontrol_calls(), "requeue 77_1\n");
   rec = record(1);
   EXPECT_EQ(rec["state"], "interrupted");

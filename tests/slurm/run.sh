@@ -34,8 +34,8 @@ BUILD=$(cd "${1:?usage: run.sh BUILD_DIR [SOURCE_DIR]}" && pwd)
 SRC=$(cd "${2:-$(dirname "$0")/../..}" && pwd)
 RUNNER=$BUILD/bin/mlpgr-runner
 CASE=$SRC/cases/two-layer-hydrostatic.json
-# Coarse (20 x 20 lattice), about 1600 steps at the viscous limit.
-SETS=(--set particles.spacing=0.05 --set time.end=50 --set output.snapshot_interval=5)
+# Coarse (20 x 20 lattice): 400 steps at the viscous limit, 10-30 s of one core.
+SETS=(--set particles.spacing=0.05 --set time.end=12.5 --set output.snapshot_interval=2.5)
 T_START=$(date +%s)
 
 log() { echo "slurm-test $(date '+%H:%M:%S'): $*"; }
