@@ -194,7 +194,7 @@ Subcommand add_slurm(CLI::App& app) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"mlpgr-runner: validates and runs mlpgr case manifests, resumes and queues runs",
+  CLI::App app{"mlpgr-runner: validates and runs mlpgr case manifests, resumes and queues runs, writes Slurm job arrays",
                "mlpgr-runner"};
   app.set_version_flag("--version",
                        std::string("mlpgr-runner ") + mlpgr::version + " (git " + mlpgr::git_commit + ")");

@@ -15,10 +15,11 @@
 #
 # Timing. Slurm's shortest limit is 1 minute, and slurmctld checks the warning signals only every
 # 30 s (its PERIODIC_TIMEOUT), counted from its start: with --time 1 --signal-lead 50 a task gets
-# SIGUSR1 at the first such check after it starts. So the test submits the array about 6 s before
-# that check: the first segment of each task is a few seconds long, the requeued one runs to the end
-# (the case needs about 10-20 s of computing). A requeued task waits cred_expire (10 s) before it is
-# eligible again; the test moves its start to now (scontrol update StartTime=now), as an operator could.
+# SIGUSR1 at the first such check after it starts. So the test submits the array half a straight
+# run's time before such a check: the first segment of each task stops halfway, the requeued one
+# runs to the end (the case needs 8-20 s of one core). A requeued task waits cred_expire (10 s)
+# before it is eligible again; the test moves its start to now (scontrol update StartTime=now), as
+# an operator could.
 set -uo pipefail
 
 if [ "${MLPGR_SKIP_SLURM:-0}" = 1 ]; then
@@ -34,8 +35,8 @@ BUILD=$(cd "${1:?usage: run.sh BUILD_DIR [SOURCE_DIR]}" && pwd)
 SRC=$(cd "${2:-$(dirname "$0")/../..}" && pwd)
 RUNNER=$BUILD/bin/mlpgr-runner
 CASE=$SRC/cases/two-layer-hydrostatic.json
-# Coarse (20 x 20 lattice): 400 steps at the viscous limit, 10-30 s of one core.
-SETS=(--set particles.spacing=0.05 --set time.end=12.5 --set output.snapshot_interval=2.5)
+# Coarse (20 x 20 lattice): 600 steps at the viscous limit.
+SETS=(--set particles.spacing=0.05 --set time.end=18.75 --set output.snapshot_interval=2.5)
 T_START=$(date +%s)
 
 log() { echo "slurm-test $(date '+%H:%M:%S'): $*"; }
@@ -165,11 +166,16 @@ for t in "${TASKS[@]}"; do
   REF_PIDS+=($!)
 done
 for pid in "${REF_PIDS[@]}"; do wait "$pid" || fail "the straight run (pid $pid) failed"; done
-log "straight runs done in $(($(date +%s) - T_REF)) s"
+T_RUN=$(($(date +%s) - T_REF))
+log "straight runs done in $T_RUN s"
 
-# 4. Submit about 6 s before slurmctld's next signal check (see Timing above).
+# 4. Submit half a run (plus a second to start the tasks) before one of slurmctld's signal checks
+# (see Timing above).
+lead=$(((T_RUN + 1) / 2 + 1))
+[ "$lead" -ge 3 ] || lead=3
+[ "$lead" -le 25 ] || lead=25
 now=$(date +%s)
-release=$((CTLD_START + 31 - 6))
+release=$((CTLD_START + 31 - lead))
 while [ "$release" -lt $((now + 1)) ]; do release=$((release + 30)); done
 log "submitting at +$((release - CTLD_START)) s from slurmctld's start (its checks: +31, +61, ... s)"
 sleep $((release - now))
