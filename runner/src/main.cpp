@@ -173,7 +173,8 @@ Subcommand add_slurm(CLI::App& app) {
   sub->add_option("--out", o->out, "Directory for DIR/<case>.sbatch and DIR/<case>/{cases,runs,logs}")
       ->required()
       ->type_name("DIR");
-  sub->add_option("--set", o->sets, "Override a value of every manifest by its dotted path, KEY=VALUE; repeatable")
+  sub->add_option("--set", o->sets,
+                  "Override a value of every manifest by its dotted path, KEY=VALUE; repeatable")
       ->type_name("KEY=VALUE")
       ->allow_extra_args(false);
   sub->add_option("--time", o->time, "Time limit of each task (sbatch --time: MM, HH:MM:SS, D-HH:MM, ...)")
@@ -194,13 +195,15 @@ Subcommand add_slurm(CLI::App& app) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"mlpgr-runner: validates and runs mlpgr case manifests, resumes and queues runs, writes Slurm job arrays",
-               "mlpgr-runner"};
+  CLI::App app{
+      "mlpgr-runner: validates and runs mlpgr case manifests, resumes and queues runs, writes Slurm job "
+      "arrays",
+      "mlpgr-runner"};
   app.set_version_flag("--version",
                        std::string("mlpgr-runner ") + mlpgr::version + " (git " + mlpgr::git_commit + ")");
   app.require_subcommand(0, 1);
-  const std::vector<Subcommand> subcommands = {add_validate(app), add_run(app), add_resume(app),
-                                               add_status(app), add_queue(app), add_slurm(app)};
+  const std::vector<Subcommand> subcommands = {add_validate(app), add_run(app),   add_resume(app),
+                                               add_status(app),   add_queue(app), add_slurm(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

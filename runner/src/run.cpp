@@ -597,8 +597,9 @@ std::string status_line(const fs::path& run_dir) {
   char buf[160];
   std::snprintf(buf, sizeof buf, "  t = %.6g / %.6g  step %lld", st->time, st->t_end,
                 static_cast<long long>(st->step));
+  const std::string checkpoint = st->last_checkpoint.empty() ? std::string("none") : st->last_checkpoint;
   std::string line = run_dir.string() + ": " + st->case_name + "  " + state + buf + "  checkpoint " +
-                     (st->last_checkpoint.empty() ? std::string("none") : st->last_checkpoint) + eta + slurm_note;
+                     checkpoint + eta + slurm_note;
   if (state == "failed" && !why.empty()) line += "  (" + why + ")";
   if (state == "interrupted" && eta.empty()) {
     if (!why.empty()) {

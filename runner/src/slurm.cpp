@@ -202,8 +202,8 @@ void check_sbatch_word(const std::string& what, const std::string& value, bool p
 
 struct Planned {
   SlurmScript script;
-  fs::path file;                      ///< DIR/<case>.sbatch
-  std::vector<std::string> manifests; ///< each task's resolved manifest text
+  fs::path file;                       ///< DIR/<case>.sbatch
+  std::vector<std::string> manifests;  ///< each task's resolved manifest text
 };
 
 }  // namespace
@@ -282,11 +282,14 @@ int slurm_command(const SlurmOptions& options, std::ostream& out) {
   SlurmOptions o = options;
   // Everything is checked before anything is written.
   const long limit = parse_slurm_time(o.time);
-  if (o.cpus_per_task < 1) throw InputError("--cpus-per-task must be >= 1, got " + std::to_string(o.cpus_per_task));
-  if (o.max_restarts < 0) throw InputError("--max-restarts must be >= 0, got " + std::to_string(o.max_restarts));
+  if (o.cpus_per_task < 1)
+    throw InputError("--cpus-per-task must be >= 1, got " + std::to_string(o.cpus_per_task));
+  if (o.max_restarts < 0)
+    throw InputError("--max-restarts must be >= 0, got " + std::to_string(o.max_restarts));
   // Slurm takes a signal time of at most 65535 s (0xffff).
   if (o.signal_lead < 1 || o.signal_lead > 65535)
-    throw InputError("--signal-lead must be between 1 and 65535 seconds, got " + std::to_string(o.signal_lead));
+    throw InputError("--signal-lead must be between 1 and 65535 seconds, got " +
+                     std::to_string(o.signal_lead));
   if (o.signal_lead >= limit) {
     throw InputError("--signal-lead " + std::to_string(o.signal_lead) + " s is not shorter than --time " +
                      o.time + " (" + std::to_string(limit) +
@@ -319,7 +322,8 @@ int slurm_command(const SlurmOptions& options, std::ostream& out) {
     std::set<std::string> names;
     for (const SweepJob& job : jobs) {
       std::string name = safe_file_name(job.resolved.spec.name);
-      for (int n = 2; !names.insert(name).second; ++n) name = safe_file_name(job.resolved.spec.name) + "-" + std::to_string(n);
+      for (int n = 2; !names.insert(name).second; ++n)
+        name = safe_file_name(job.resolved.spec.name) + "-" + std::to_string(n);
       // A task directory that holds another case would make the run refuse it later: say it now.
       const fs::path case_file = p.script.base / "cases" / (name + ".json");
       if (fs::exists(case_file, ec) && read_text_file(case_file) != job.resolved.json) {
@@ -360,8 +364,8 @@ int slurm_command(const SlurmOptions& options, std::ostream& out) {
     const int status = ::pclose(pipe);
     while (!reply.empty() && (reply.back() == '\n' || reply.back() == '\r')) reply.pop_back();
     if (status != 0) {
-      std::cerr << "mlpgr-runner: sbatch " << p.file.string() << " failed: " << (reply.empty() ? "no message" : reply)
-                << "\n";
+      std::cerr << "mlpgr-runner: sbatch " << p.file.string()
+                << " failed: " << (reply.empty() ? "no message" : reply) << "\n";
       code = 1;
       continue;
     }

@@ -18,8 +18,8 @@
 namespace {
 
 using namespace run_support;
-using nlohmann::json;
 using mlpgr::runner::parse_slurm_time;
+using nlohmann::json;
 
 TEST(SlurmTime, AcceptsEveryFormOfSbatchTime) {
   EXPECT_EQ(parse_slurm_time("90"), 90 * 60);  // minutes
@@ -57,9 +57,9 @@ TEST(SlurmScript, OneArrayTaskPerSweepJobWithSignalRequeueAndTheResolvedManifest
   TempDir tmp("slurm");
   const fs::path manifest = write_manifest(tmp, "chan.json", channel_sweep("chan"));
   const fs::path out = tmp / "out";
-  Result r = run({"slurm", manifest.string(), "--out", out.string(), "--time", "2:00:00", "--signal-lead",
-                  "600", "--cpus-per-task", "4", "--partition", "short", "--account", "proj-42",
-                  "--max-restarts", "7"});
+  Result r =
+      run({"slurm", manifest.string(), "--out", out.string(), "--time", "2:00:00", "--signal-lead", "600",
+           "--cpus-per-task", "4", "--partition", "short", "--account", "proj-42", "--max-restarts", "7"});
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_TRUE(contains(r.output, "chan.sbatch: 2 array tasks")) << r.output;
   const std::string script = read_file(out / "chan.sbatch");
@@ -156,10 +156,12 @@ class JobScript : public ::testing::Test {
  protected:
   void SetUp() override {
     manifest_ = write_manifest(tmp_, "chan.json", channel_sweep("chan"));
-    ASSERT_EQ(run({"slurm", manifest_.string(), "--out", (tmp_ / "out").string(), "--max-restarts", "2"}).code, 0);
+    ASSERT_EQ(
+        run({"slurm", manifest_.string(), "--out", (tmp_ / "out").string(), "--max-restarts", "2"}).code, 0);
     for (const auto& job : mlpgr::runner::expand_sweep(manifest_)) names_.push_back(job.resolved.spec.name);
     fs::create_directories(tmp_ / "bin");
-    write_file(tmp_ / "bin" / "scontrol", "#!/bin/sh\necho \"$@\" >> '" + (tmp_ / "scontrol.log").string() + "'\n");
+    write_file(tmp_ / "bin" / "scontrol",
+               "#!/bin/sh\necho \"$@\" >> '" + (tmp_ / "scontrol.log").string() + "'\n");
     fs::permissions(tmp_ / "bin" / "scontrol", fs::perms::owner_all);
   }
 
