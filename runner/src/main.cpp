@@ -29,6 +29,15 @@ struct Subcommand {
   Action action;
 };
 
+/// `--set KEY=VALUE`, repeatable, in the order given (validate, run, slurm).
+void add_set_option(CLI::App* sub, std::vector<std::string>& sets, const std::string& what) {
+  sub->add_option(
+         "--set", sets,
+         "Override " + what + " by its dotted path, KEY=VALUE (VALUE is JSON or a string); repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+}
+
 /// `validate CASE.json [--set KEY=VALUE]...`: schema and physics checks only. Prints the resolved
 /// case JSON on stdout (exactly what a run writes as RUNDIR/case.json) and a summary on stderr: the
 /// case hash, the particle counts and, for a sweep, every job.
@@ -41,10 +50,7 @@ Subcommand add_validate(CLI::App& app) {
   CLI::App* sub = app.add_subcommand(
       "validate", "Check a case manifest (schema and physics) and print the resolved case");
   sub->add_option("case", args->file, "Case manifest (JSON, format mlpgr-case-1)")->required();
-  sub->add_option("--set", args->sets,
-                  "Override a value by its dotted path, KEY=VALUE (VALUE is JSON or a string); repeatable")
-      ->type_name("KEY=VALUE")
-      ->allow_extra_args(false);
+  add_set_option(sub, args->sets, "a value");
   return {sub, [args]() {
             mlpgr::runner::ResolvedCase base;
             const auto jobs = mlpgr::runner::expand_sweep(args->file, args->sets, &base);
@@ -89,10 +95,7 @@ Subcommand add_run(CLI::App& app) {
   sub->add_option("--out", o->run_dir, "Run directory (created; an existing one must hold the same case)")
       ->required()
       ->type_name("RUNDIR");
-  sub->add_option("--set", o->sets,
-                  "Override a value by its dotted path, KEY=VALUE (VALUE is JSON or a string); repeatable")
-      ->type_name("KEY=VALUE")
-      ->allow_extra_args(false);
+  add_set_option(sub, o->sets, "a value");
   add_session_options(sub, *o, end_time);
   return {sub, [o, end_time, sub]() {
             if (sub->count("--end-time") > 0) o->end_time = *end_time;
@@ -173,10 +176,7 @@ Subcommand add_slurm(CLI::App& app) {
   sub->add_option("--out", o->out, "Directory for DIR/<case>.sbatch and DIR/<case>/{cases,runs,logs}")
       ->required()
       ->type_name("DIR");
-  sub->add_option("--set", o->sets,
-                  "Override a value of every manifest by its dotted path, KEY=VALUE; repeatable")
-      ->type_name("KEY=VALUE")
-      ->allow_extra_args(false);
+  add_set_option(sub, o->sets, "a value of every manifest");
   sub->add_option("--time", o->time, "Time limit of each task (sbatch --time: MM, HH:MM:SS, D-HH:MM, ...)")
       ->capture_default_str();
   sub->add_option("--partition", o->partition, "Slurm partition (default: the cluster's)");
