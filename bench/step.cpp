@@ -1,8 +1,10 @@
 // Per-step wall time of Simulation::step (the projection method of seed Eqs. 3-6 with the MLPG_R
 // pressure equation) on a realistic single-phase case, for issue 3's "Performance" section:
 // N ~ 1e3, 1e4, 1e5 fluid particles on 1 and 2 OpenMP threads, with the pressure solver as the
-// third argument (benchmark arguments {N, threads, solver}; solver 0 = BiCGSTAB + ILUT, the
-// default, here without its UMFPACK fallback so that its own cost and failures show; 1 = UMFPACK).
+// third argument (benchmark arguments {N, threads, solver}; solver 0 = the iterative solver, the
+// default: GMRES(100) with a smoothed-aggregation AMG preconditioner since the performance work of
+// issue 3 (BiCGSTAB + ILUT before), here without its UMFPACK fallback so that its own cost and
+// failures show; 1 = UMFPACK).
 //
 // Case: the unit box [0,1]^2 with no-slip walls on all four sides, one fluid (rho = 1, mu = 1e-3)
 // under gravity g = (0, -9.81), started with the divergence-free vortex
@@ -16,16 +18,15 @@
 // Method options are the engine's defaults (nodal centre term since 3cb9aad, support 2.5 dx,
 // R_I = 0.5 dx, 8 quadrature points).
 //
-// Each size is built once and advanced kWarmupSteps steps with UMFPACK (robust at every N, and it
-// leaves an exact previous pressure as the iterative solver's warm start), then one more step with
-// the solver under test (the first BiCGSTAB step after the switch is atypical: 1750 iterations at
-// N = 1e5 against ~300-400 afterwards). Each benchmark run copies that state, sets the thread count
-// and times `iterations` further steps; the timed steps are the same for both thread counts (the
-// stepper is deterministic). A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
+// Each size is built once and advanced kWarmupSteps steps with the default solver (with its UMFPACK
+// fallback), which leaves a converged previous pressure as the warm start, then one more step with
+// the solver under test. Each benchmark run copies that state, sets the thread count and times
+// `iterations` further steps; the timed steps are the same for both thread counts (the stepper is
+// deterministic). A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
 // with the engine's message instead of aborting the run.
 //
 // Counters (means per step, ms): neighbours, viscous, assembly, solve, correction, rest = total -
-// the parts; also iterations (BiCGSTAB iterations per step, 0 for UMFPACK), particles (fluid),
+// the parts; also iterations (Krylov iterations per step, 0 for UMFPACK), particles (fluid),
 // unknowns, threads.
 #include <benchmark/benchmark.h>
 #include <omp.h>
@@ -67,7 +68,7 @@ CaseSpec vortex_box(std::int64_t target_fluid_particles) {
 }
 
 mlpgr::LinearSolverKind solver_of(std::int64_t arg) {
-  return arg == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;
+  return arg == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;  // bicgstab: the iterative kind
 }
 
 struct Prepared {
@@ -77,7 +78,7 @@ struct Prepared {
   std::string error;  ///< set when the solver's first step failed
 };
 
-/// The case of size N after kWarmupSteps UMFPACK steps and one step with `solver`, built once per
+/// The case of size N after kWarmupSteps default steps and one step with `solver`, built once per
 /// (N, solver), on 2 threads (the steps do not depend on the thread count).
 const Prepared& prepared(std::int64_t n, std::int64_t solver) {
   static std::map<std::int64_t, std::unique_ptr<Simulation>> base;
@@ -88,14 +89,13 @@ const Prepared& prepared(std::int64_t n, std::int64_t solver) {
   auto& sim = base[n];
   if (!sim) {
     CaseSpec spec = vortex_box(n);
-    spec.method.solver = mlpgr::LinearSolverKind::umfpack;
     sim = std::make_unique<Simulation>(spec, Simulation::initial_state(spec));
     for (int s = 0; s < kWarmupSteps; ++s) sim->step();
   }
   auto p = std::make_unique<Prepared>();
   p->spec = sim->spec();
   p->spec.method.solver = solver_of(solver);
-  // With the fallback a failed BiCGSTAB step would cost its 2000 iterations plus a UMFPACK solve
+  // With the fallback a failed iterative step would cost its 2000 iterations plus a UMFPACK solve
   // and still count as a success; without it the failure is reported (SkipWithError below).
   p->spec.method.solver_fallback = false;
   p->fluid_particles = sim->diagnostics().particles_per_fluid.at(0);
@@ -155,8 +155,8 @@ void BM_Step(benchmark::State& state) {
   state.counters["threads"] = threads;
 }
 
-// Fixed step counts keep the whole run to about 6 minutes (at N = 1e5 a UMFPACK step takes ~10 s,
-// a BiCGSTAB step 30-45 s, and the first BiCGSTAB step of the preparation ~150 s), and keep every
+// Fixed step counts keep the whole run to a few minutes (at N = 1e5 a UMFPACK step takes ~10 s on
+// an idle machine with the reference BLAS, an iterative step ~2-4 s), and keep every
 // timed step before the time (t ~ 0.25, step 38 at N = 1e3) at which the Lagrangian particles have
 // left the corners of the stagnation-point flow so thin that a wall particle's Neumann stencil
 // becomes singular (NumericalError). Steps from t = 0: kWarmupSteps + 1 + iterations.
@@ -165,8 +165,8 @@ void sizes(benchmark::internal::Benchmark* b) {
 }
 BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{1'000}, {1, 2}, {1, 0}})->Iterations(20);
 BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{10'000}, {1, 2}, {1, 0}})->Iterations(8);
-BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {1}})->Iterations(3);
-BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {0}})->Iterations(2);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {1}})->Iterations(2);
+BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {0}})->Iterations(3);
 
 }  // namespace
 

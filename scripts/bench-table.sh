@@ -37,7 +37,7 @@ fi
 python3 - "$@" <<'EOF'
 import json, math, re, statistics, sys
 
-solver_name = {0: "BiCGSTAB+ILUT", 1: "UMFPACK"}
+solver_name = {0: "GMRES+AMG", 1: "UMFPACK"}  # solver 0: the iterative default (bench/step.cpp)
 runs = {}
 for f in sys.argv[1:]:
     for b in json.load(open(f))["benchmarks"]:

@@ -1,9 +1,12 @@
 #include "mlpgr/linear_solver.hpp"
 
+#include <Eigen/Dense>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/UmfPackSupport>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 namespace mlpgr {
 
@@ -35,6 +38,385 @@ double relative_residual(const SparseMatrix& a, const Eigen::VectorXd& b, const 
   return nb > 0.0 ? nr / nb : nr;
 }
 
+
+/// y = A x, one row per iteration: each entry is summed in the row's order by one thread, so the
+/// bytes do not depend on the thread count.
+void multiply(const SparseMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+  const Eigen::Index n = a.rows();
+  y.resize(n);
+  const auto* outer = a.outerIndexPtr();
+  const auto* inner = a.innerIndexPtr();
+  const double* value = a.valuePtr();
+#pragma omp parallel for schedule(static) if (n > 20000)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double s = 0.0;
+    for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
+    y[i] = s;
+  }
+}
+
+/// Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996, "Algebraic multigrid by
+/// smoothed aggregation for second and fourth order elliptic problems"), used as a preconditioner:
+/// one V-cycle per application. Null space: the constant vector (the PPE is a Poisson
+/// equation). Smoother: hybrid Gauss-Seidel over a fixed number of row blocks (forward before, backward
+/// after the coarse correction): within a block rows are swept in order, across blocks the previous
+/// iterate is used, so the result does not depend on the thread count. Coarsest level (<= kCoarse
+/// unknowns, below the finest): dense complete orthogonal decomposition, a least-squares solve, because the Neumann
+/// PPE without its border is singular (constants).
+///
+/// Rows and columns with many more entries than the rest (the border of the closed system: the
+/// mean-pressure row and the uniform-source column) are left out of the hierarchy: their rows act as
+/// the identity in the preconditioner, and the Krylov solver deals with the rank-2 remainder.
+/// Parameters (measured on the vortex box of bench/step.cpp at N = 1e4 and 1e5, GMRES(100)):
+/// strength 0.25 and two sweeps took 32 and 58 iterations; one sweep 65 / 72+ (GMRES(50));
+/// strength 0.1 or 0.5, or the unsmoothed (tentative) prolongation, took 39 to 2000.
+class AmgPreconditioner {
+ public:
+  static constexpr Eigen::Index kCoarse = 300;
+  static constexpr int kMaxLevels = 12;
+
+  struct Parameters {
+    double strength = 0.25;  ///< j is a strong neighbour of i if |a_ij| >= strength * max_{k != i} |a_ik|
+    bool smooth_prolongation = true;
+    int sweeps = 2;  ///< Gauss-Seidel sweeps before and after the coarse correction
+  };
+
+  AmgPreconditioner() = default;
+
+  AmgPreconditioner& compute(const SparseMatrix& a) {
+    setup(a);
+    return *this;
+  }
+  Eigen::ComputationInfo info() const { return info_; }
+
+  /// x = M^{-1} b, one V-cycle from x = 0.
+  template <class Rhs>
+  Eigen::VectorXd solve(const Rhs& b) const {
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
+    const Eigen::VectorXd rhs = b;
+    cycle(0, row_scale_.cwiseProduct(rhs), x);
+    return x;
+  }
+
+ private:
+  struct Level {
+    SparseMatrix a;            ///< operator of this level
+    Eigen::VectorXd inv_diag;  ///< 1 / a_ii (0 where a_ii = 0)
+    SparseMatrix p;            ///< prolongation from the next coarser level (rows: this level)
+    SparseMatrix r;            ///< restriction to it, p^T
+  };
+
+  void setup(const SparseMatrix& input) {
+    levels_.clear();
+    info_ = Eigen::Success;
+    SparseMatrix a = without_border(input);
+    while (true) {
+      Level level;
+      level.a = std::move(a);
+      level.inv_diag = inverse_diagonal(level.a);
+      const Eigen::Index n = level.a.rows();
+      // The finest level is always coarsened once, so that on small systems the preconditioner stays
+      // a multigrid cycle rather than a direct solve (that is UMFPACK's job).
+      if ((n <= kCoarse && !levels_.empty()) || static_cast<int>(levels_.size()) + 1 == kMaxLevels) {
+        levels_.push_back(std::move(level));
+        break;
+      }
+      SparseMatrix p = prolongation(level.a, level.inv_diag);
+      if (p.cols() == 0 || p.cols() > n * 9 / 10) {  // coarsening stalled
+        levels_.push_back(std::move(level));
+        break;
+      }
+      level.r = p.transpose();
+      const SparseMatrix ap = level.a * p;
+      a = level.r * ap;
+      level.p = std::move(p);
+      levels_.push_back(std::move(level));
+    }
+    // Least squares on the coarsest level, with a relative rank threshold well above round-off:
+    // the Neumann PPE without its border is singular (constants), and a round-off singular value
+    // kept by the decomposition would amplify that mode by its inverse. Eigen's blocked dense products
+    // choose their blocking by thread count; one thread keeps the bytes independent of it. Eigen's
+    // thread count is then reset to "follow OpenMP" (0), which is what the engine uses everywhere.
+    Eigen::setNbThreads(1);
+    coarse_.setThreshold(1e-10);
+    coarse_.compute(Eigen::MatrixXd(levels_.back().a));
+    Eigen::setNbThreads(0);
+    if (coarse_.info() != Eigen::Success) info_ = Eigen::NumericalIssue;
+  }
+
+  /// The matrix the hierarchy is built from: rows scaled to a unit diagonal, and rows and columns
+  /// with more than max(64, 8 x mean) entries (the border of the closed system) taken out, i.e.
+  /// their rows replaced by identity rows and their columns dropped from the other rows. The unit
+  /// diagonal matters: the Neumann rows of wall particles have a positive, the MLPG_R rows a negative
+  /// diagonal, and aggregates that mix them would cancel on the coarse diagonal.
+  SparseMatrix without_border(const SparseMatrix& a) {
+    const Eigen::Index n = a.rows();
+    const auto* outer = a.outerIndexPtr();
+    const auto* inner = a.innerIndexPtr();
+    const double* value = a.valuePtr();
+    const double limit = std::max(64.0, 8.0 * static_cast<double>(a.nonZeros()) / static_cast<double>(std::max<Eigen::Index>(n, 1)));
+    std::vector<std::int64_t> column_count(n, 0);
+    for (Eigen::Index i = 0; i < n; ++i)
+      for (auto k = outer[i]; k < outer[i + 1]; ++k) ++column_count[inner[k]];
+    border_.assign(n, 0);
+    row_scale_.setOnes(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (static_cast<double>(outer[i + 1] - outer[i]) > limit || static_cast<double>(column_count[i]) > limit) border_[i] = 1;
+    }
+    std::vector<std::int64_t> count(n + 1, 0);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (border_[i]) {
+        count[i + 1] = 1;
+        continue;
+      }
+      for (auto k = outer[i]; k < outer[i + 1]; ++k) {
+        if (border_[inner[k]] || value[k] == 0.0) continue;
+        ++count[i + 1];
+        if (inner[k] == i) row_scale_[i] = 1.0 / value[k];
+      }
+    }
+    for (Eigen::Index i = 0; i < n; ++i) count[i + 1] += count[i];
+    SparseMatrix b(n, n);
+    b.resizeNonZeros(count[n]);
+    std::copy(count.begin(), count.end(), b.outerIndexPtr());
+    auto* b_inner = b.innerIndexPtr();
+    double* b_value = b.valuePtr();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      auto at = count[i];
+      if (border_[i]) {
+        b_inner[at] = i;
+        b_value[at] = 1.0;
+        continue;
+      }
+      for (auto k = outer[i]; k < outer[i + 1]; ++k) {
+        if (border_[inner[k]] || value[k] == 0.0) continue;
+        b_inner[at] = inner[k];
+        b_value[at++] = row_scale_[i] * value[k];
+      }
+    }
+    return b;
+  }
+
+  static Eigen::VectorXd inverse_diagonal(const SparseMatrix& a) {
+    Eigen::VectorXd d = a.diagonal();
+    for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = d[i] != 0.0 ? 1.0 / d[i] : 0.0;
+    return d;
+  }
+
+  /// Greedy aggregation over the strength graph, then the tentative (piecewise
+  /// constant) prolongation, smoothed by one damped Jacobi step with omega = 4/3 / rho(D^-1 A).
+  SparseMatrix prolongation(const SparseMatrix& a, const Eigen::VectorXd& inv_diag) const {
+    const Eigen::Index n = a.rows();
+    // Strength from the row alone (symmetrising |a_ij| + |a_ji| gave the same iterations at 1.6 times
+    // the setup cost).
+    std::vector<std::vector<std::int64_t>> strong(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double biggest = 0.0;
+      for (SparseMatrix::InnerIterator it(a, i); it; ++it)
+        if (it.col() != i) biggest = std::max(biggest, std::abs(it.value()));
+      for (SparseMatrix::InnerIterator it(a, i); it; ++it)
+        if (it.col() != i && it.value() != 0.0 && std::abs(it.value()) >= parameters_.strength * biggest) strong[i].push_back(it.col());
+    }
+    std::vector<std::int64_t> aggregate(n, -1);
+    std::int64_t count = 0;
+    // Pass 1: a node whose strong neighbours are all free starts an aggregate with them.
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (aggregate[i] >= 0 || strong[i].empty()) continue;
+      bool free = true;
+      for (const auto j : strong[i]) free = free && aggregate[j] < 0;
+      if (!free) continue;
+      aggregate[i] = count;
+      for (const auto j : strong[i]) aggregate[j] = count;
+      ++count;
+    }
+    // Pass 2: the rest joins the aggregate of a strong neighbour (the strongest one).
+    std::vector<std::int64_t> joined = aggregate;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (aggregate[i] >= 0) continue;
+      for (const auto j : strong[i]) {
+        if (aggregate[j] >= 0) {
+          joined[i] = aggregate[j];
+          break;
+        }
+      }
+    }
+    aggregate = std::move(joined);
+    // Pass 3: what is still free and has strong neighbours forms aggregates of its own.
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (aggregate[i] >= 0 || strong[i].empty()) continue;
+      aggregate[i] = count;
+      for (const auto j : strong[i])
+        if (aggregate[j] < 0) aggregate[j] = count;
+      ++count;
+    }
+    // Isolated nodes (no strong neighbour, e.g. the border rows) stay out: the smoother handles them.
+    std::vector<Eigen::Triplet<double, std::int64_t>> t;
+    t.reserve(n);
+    std::vector<double> size(count, 0.0);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (aggregate[i] >= 0) size[aggregate[i]] += 1.0;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (aggregate[i] >= 0) t.emplace_back(i, aggregate[i], 1.0 / std::sqrt(size[aggregate[i]]));
+    SparseMatrix tentative(n, count);
+    tentative.setFromTriplets(t.begin(), t.end());
+    if (!parameters_.smooth_prolongation || count == 0) return tentative;
+
+    // rho(D^-1 A) by 15 power iterations from a fixed vector (deterministic).
+    Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(n, 1.0, 2.0), w;
+    double rho = 1.0;
+    for (int it = 0; it < 15; ++it) {
+      multiply(a, v, w);
+      w = w.cwiseProduct(inv_diag);
+      rho = w.norm() / v.norm();
+      v = w / w.norm();
+    }
+    const double omega = 4.0 / 3.0 / rho;
+    SparseMatrix ap = a * tentative;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      for (SparseMatrix::InnerIterator it(ap, i); it; ++it) it.valueRef() *= -omega * inv_diag[i];
+    }
+    SparseMatrix p = tentative + ap;
+    p.prune(0.0);
+    return p;
+  }
+
+  /// Hybrid Gauss-Seidel: kBlocks fixed row blocks swept in parallel, in order inside a block.
+  static void gauss_seidel(const Level& l, const Eigen::VectorXd& b, Eigen::VectorXd& x, bool forward) {
+    const Eigen::Index n = l.a.rows();
+    const Eigen::Index blocks = std::max<Eigen::Index>(1, std::min<Eigen::Index>(64, n / 1024));
+    const Eigen::VectorXd old = x;
+    const auto* outer = l.a.outerIndexPtr();
+    const auto* inner = l.a.innerIndexPtr();
+    const double* value = l.a.valuePtr();
+#pragma omp parallel for schedule(static) if (n > 20000)
+    for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+      const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
+      for (Eigen::Index s = 0; s < hi - lo; ++s) {
+        const Eigen::Index i = forward ? lo + s : hi - 1 - s;
+        double res = b[i];
+        for (auto k = outer[i]; k < outer[i + 1]; ++k) {
+          const auto j = inner[k];
+          res -= value[k] * (j >= lo && j < hi ? x[j] : old[j]);
+        }
+        x[i] += l.inv_diag[i] * res;
+      }
+    }
+  }
+
+  void cycle(std::size_t level, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+    const Level& l = levels_[level];
+    if (level + 1 == levels_.size()) {
+      Eigen::setNbThreads(1);
+      x = coarse_.solve(b);
+      Eigen::setNbThreads(0);
+      return;
+    }
+    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, b, x, true);
+    Eigen::VectorXd ax;
+    multiply(l.a, x, ax);
+    const Eigen::VectorXd coarse_b = l.r * (b - ax);
+    Eigen::VectorXd coarse_x = Eigen::VectorXd::Zero(coarse_b.size());
+    cycle(level + 1, coarse_b, coarse_x);
+    multiply(l.p, coarse_x, ax);
+    x += ax;
+    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, b, x, false);
+  }
+
+  Parameters parameters_;
+  std::vector<Level> levels_;
+  std::vector<char> border_;  ///< 1 for the rows (and columns) left out of the hierarchy
+  Eigen::VectorXd row_scale_;  ///< 1 / a_ii of the input matrix (1 where a_ii = 0 or on the border)
+  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> coarse_;
+  Eigen::ComputationInfo info_ = Eigen::Success;
+};
+
+/// Restarted GMRES(m) with right preconditioning (Saad & Schultz 1986; Saad, "Iterative methods for
+/// sparse linear systems", Alg. 9.5): its residual estimate is the true residual ||b - A x|| up to
+/// round-off, so the stopping test is on the unpreconditioned system. Modified Gram-Schmidt, Givens
+/// rotations. Returns the iterations used; x holds the initial guess on entry.
+template <class Preconditioner>
+int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const Preconditioner& m, int restart,
+          int max_iterations, double tolerance, bool& converged) {
+  const Eigen::Index n = b.size();
+  const double target = tolerance * b.norm();
+  Eigen::MatrixXd v(n, restart + 1);
+  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(restart + 1, restart);
+  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), w, z;
+  int total = 0;
+  converged = false;
+  while (total < max_iterations) {
+    multiply(a, x, w);
+    Eigen::VectorXd r = b - w;
+    double beta = r.norm();
+    if (beta <= target) {
+      converged = true;
+      return total;
+    }
+    v.col(0) = r / beta;
+    g.setZero();
+    g[0] = beta;
+    int k = 0;
+    for (; k < restart && total < max_iterations; ++k, ++total) {
+      z = m.solve(v.col(k));
+      multiply(a, z, w);
+      for (int j = 0; j <= k; ++j) {
+        h(j, k) = v.col(j).dot(w);
+        w -= h(j, k) * v.col(j);
+      }
+      h(k + 1, k) = w.norm();
+      if (h(k + 1, k) != 0.0) v.col(k + 1) = w / h(k + 1, k);
+      for (int j = 0; j < k; ++j) {
+        const double t = cs[j] * h(j, k) + sn[j] * h(j + 1, k);
+        h(j + 1, k) = -sn[j] * h(j, k) + cs[j] * h(j + 1, k);
+        h(j, k) = t;
+      }
+      const double d = std::hypot(h(k, k), h(k + 1, k));
+      cs[k] = h(k, k) / d;
+      sn[k] = h(k + 1, k) / d;
+      h(k, k) = d;
+      h(k + 1, k) = 0.0;
+      g[k + 1] = -sn[k] * g[k];
+      g[k] = cs[k] * g[k];
+      if (std::abs(g[k + 1]) <= target) {
+        ++k;
+        ++total;
+        break;
+      }
+    }
+    // x += M^{-1} V_k y with H_k y = g_k (upper triangular).
+    const Eigen::VectorXd y = h.topLeftCorner(k, k).triangularView<Eigen::Upper>().solve(g.head(k));
+    x += m.solve(v.leftCols(k) * y);
+  }
+  multiply(a, x, w);
+  converged = (b - w).norm() <= target;
+  return total;
+}
+
+/// The iterative solve with the given (configured) preconditioner, from the guess in x: restarted
+/// GMRES (above) or Eigen's BiCGSTAB (van der Vorst 1992). Returns whether it converged; false also
+/// when the preconditioner could not be set up (its info() then says so).
+template <class Preconditioner>
+bool krylov_solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options,
+                  Preconditioner& preconditioner, int& iterations) {
+  preconditioner.compute(a);
+  if (preconditioner.info() != Eigen::Success) return false;
+  if (options.krylov == KrylovMethod::gmres) {
+    bool converged = false;
+    iterations = gmres(a, b, x, preconditioner, options.gmres_restart, options.max_iterations, options.tolerance, converged);
+    return converged;
+  }
+  Eigen::Index iters = options.max_iterations;
+  double error = options.tolerance;
+  const bool ok = Eigen::internal::bicgstab(a, b, x, preconditioner, iters, error);
+  iterations = static_cast<int>(iters);
+  return ok && error <= options.tolerance;
+}
+
+std::string method_name(const SolverOptions& o) {
+  return std::string(o.krylov == KrylovMethod::gmres ? "GMRES(" + std::to_string(o.gmres_restart) + ")" : "BiCGSTAB") +
+         (o.preconditioner == Preconditioner::amg ? " + AMG" : " + ILUT");
+}
+
 }  // namespace
 
 SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options) {
@@ -61,22 +443,25 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
       return report;
     }
   } else {
-    Eigen::BiCGSTAB<SparseMatrix, Eigen::IncompleteLUT<double, std::int64_t>> solver;
-    solver.preconditioner().setDroptol(options.ilut_drop_tolerance);
-    solver.preconditioner().setFillfactor(options.ilut_fill_factor);
-    solver.setTolerance(options.tolerance);
-    solver.setMaxIterations(options.max_iterations);
-    solver.compute(a);
-    if (solver.info() != Eigen::Success) {
-      report.message = "ILUT preconditioner failed";
+    bool converged = false, set_up = false;
+    if (options.preconditioner == Preconditioner::amg) {
+      AmgPreconditioner amg;
+      converged = krylov_solve(a, b, x, options, amg, report.iterations);
+      set_up = amg.info() == Eigen::Success;
+    } else {
+      Eigen::IncompleteLUT<double, std::int64_t> ilut;
+      ilut.setDroptol(options.ilut_drop_tolerance);
+      ilut.setFillfactor(options.ilut_fill_factor);
+      converged = krylov_solve(a, b, x, options, ilut, report.iterations);
+      set_up = ilut.info() == Eigen::Success;
+    }
+    if (!set_up) {
+      report.message = method_name(options) + ": the preconditioner could not be set up";
       return report;
     }
-    const Eigen::VectorXd guess = x;
-    x = solver.solveWithGuess(b, guess);
-    report.iterations = static_cast<int>(solver.iterations());
-    if (solver.info() != Eigen::Success) {
+    if (!converged) {
       report.residual = relative_residual(a, b, x);
-      report.message = "BiCGSTAB did not converge in " + std::to_string(report.iterations) +
+      report.message = method_name(options) + " did not converge in " + std::to_string(report.iterations) +
                        " iterations (relative residual " + scientific(report.residual) + ")";
       return report;
     }

@@ -1,7 +1,14 @@
 #pragma once
-/// Sparse linear solves of the pressure system (method-notes §10): BiCGSTAB with an incomplete-LU
-/// (ILUT) preconditioner, warm-started, or SuiteSparse UMFPACK (direct) through Eigen's wrapper.
-/// Rows are equilibrated (divided by their largest coefficient) before either solver runs.
+/// Sparse linear solves of the pressure system (method-notes §10): an iterative Krylov solver,
+/// warm-started, or SuiteSparse UMFPACK (direct) through Eigen's wrapper. Rows are equilibrated
+/// (divided by their largest coefficient) before either solver runs.
+///
+/// The iterative solver (`LinearSolverKind::bicgstab`, the manifest's "bicgstab") is by default
+/// restarted GMRES(100), right-preconditioned by a smoothed-aggregation algebraic multigrid V-cycle:
+/// chosen by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needs 32 and
+/// 58 iterations at 1e4 and 1e5 particles and is 4 (1e4) to 10 (1e5) times faster than UMFPACK,
+/// where BiCGSTAB + ILUT (the method-notes proposal, still selectable here) needs ~60 iterations at
+/// 1e4 and stalls at a true residual of 3e-5 at 4e4 to 1e5.
 #include <Eigen/SparseCore>
 #include <string>
 
@@ -19,9 +26,15 @@ struct SolveReport {
   bool fell_back = false;  ///< the iterative solver failed and the stepper solved directly instead
 };
 
+enum class KrylovMethod { gmres, bicgstab };
+enum class Preconditioner { amg, ilut };
+
 struct SolverOptions {
-  LinearSolverKind kind = LinearSolverKind::bicgstab;
-  double tolerance = 1e-8;
+  LinearSolverKind kind = LinearSolverKind::bicgstab;  ///< bicgstab: the iterative solver below
+  KrylovMethod krylov = KrylovMethod::gmres;
+  Preconditioner preconditioner = Preconditioner::amg;
+  int gmres_restart = 100;  ///< 50 took 72 instead of 58 iterations at N = 1e5
+  double tolerance = 1e-8;  ///< relative residual ||b - A x|| / ||b|| of the equilibrated system
   int max_iterations = 2000;
   double ilut_drop_tolerance = 1e-4;
   int ilut_fill_factor = 4;

@@ -1,0 +1,129 @@
+// The pressure-system solvers of engine/src/linear_solver.cpp on a model of the engine's closed
+// system: the 5-point Laplacian on an n x n grid with Neumann boundaries (rows sum to zero, so the
+// constants are its null space), with wall-like rows of the opposite sign on the boundary, bordered
+// as in Simulation::step by a uniform-source column and a mean-pressure row. Every solver must
+// reach the manufactured solution, and GMRES + AMG must give the same bytes on 1 and 2 threads.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "mlpgr/linear_solver.hpp"
+
+namespace {
+
+struct System {
+  mlpgr::SparseMatrix a;
+  Eigen::VectorXd b;
+  Eigen::VectorXd exact;
+};
+
+System bordered_neumann(int n) {
+  const std::int64_t np = static_cast<std::int64_t>(n) * n, nu = np + 1;
+  std::vector<Eigen::Triplet<double, std::int64_t>> t;
+  Eigen::VectorXd exact(nu);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const std::int64_t r = static_cast<std::int64_t>(j) * n + i;
+      const bool boundary = i == 0 || j == 0 || i == n - 1 || j == n - 1;
+      const double sign = boundary ? -1.0 : 1.0;  // Neumann-like rows: positive diagonal
+      double diag = 0.0;
+      const int di[] = {1, -1, 0, 0}, dj[] = {0, 0, 1, -1};
+      for (int k = 0; k < 4; ++k) {
+        const int ii = i + di[k], jj = j + dj[k];
+        if (ii < 0 || jj < 0 || ii >= n || jj >= n) continue;
+        t.emplace_back(r, static_cast<std::int64_t>(jj) * n + ii, sign * 1.0);
+        diag -= sign * 1.0;
+      }
+      t.emplace_back(r, r, diag);
+      t.emplace_back(r, np, -0.25 / (static_cast<double>(n) * n));  // uniform source
+      t.emplace_back(np, r, 1.0 / static_cast<double>(np));          // mean pressure
+      const double x = (i + 0.5) / n, y = (j + 0.5) / n;
+      exact[r] = std::cos(M_PI * x) * std::cos(2.0 * M_PI * y) + 0.3 * x * y;
+    }
+  }
+  exact.head(np).array() -= exact.head(np).mean();
+  exact[np] = 0.7;
+  System s;
+  s.a.resize(nu, nu);
+  s.a.setFromTriplets(t.begin(), t.end());
+  s.b = s.a * exact;
+  s.exact = exact;
+  return s;
+}
+
+mlpgr::SolveReport solve(const System& s, const mlpgr::SolverOptions& o, Eigen::VectorXd& x) {
+  mlpgr::SparseMatrix a = s.a;
+  Eigen::VectorXd b = s.b;
+  x = Eigen::VectorXd::Zero(b.size());
+  return mlpgr::solve_linear(a, b, x, o);
+}
+
+TEST(LinearSolver, EverySolverReachesTheManufacturedSolution) {
+  const System s = bordered_neumann(40);
+  struct Case {
+    mlpgr::LinearSolverKind kind;
+    mlpgr::KrylovMethod krylov;
+    mlpgr::Preconditioner preconditioner;
+  };
+  using K = mlpgr::KrylovMethod;
+  using P = mlpgr::Preconditioner;
+  const Case cases[] = {{mlpgr::LinearSolverKind::bicgstab, K::gmres, P::amg},
+                        {mlpgr::LinearSolverKind::bicgstab, K::bicgstab, P::amg},
+                        {mlpgr::LinearSolverKind::bicgstab, K::gmres, P::ilut},
+                        {mlpgr::LinearSolverKind::bicgstab, K::bicgstab, P::ilut},
+                        {mlpgr::LinearSolverKind::umfpack, K::gmres, P::amg}};
+  for (const Case& c : cases) {
+    mlpgr::SolverOptions o;
+    o.kind = c.kind;
+    o.krylov = c.krylov;
+    o.preconditioner = c.preconditioner;
+    o.tolerance = 1e-10;
+    Eigen::VectorXd x;
+    const mlpgr::SolveReport r = solve(s, o, x);
+    SCOPED_TRACE(static_cast<int>(c.kind) * 100 + static_cast<int>(c.krylov) * 10 + static_cast<int>(c.preconditioner));
+    ASSERT_TRUE(r.ok) << r.message;
+    EXPECT_LE(r.residual, 1e-9);
+    EXPECT_LT((x - s.exact).lpNorm<Eigen::Infinity>(), 1e-6 * s.exact.lpNorm<Eigen::Infinity>());
+  }
+}
+
+TEST(LinearSolver, GmresAmgIterationsGrowSlowlyWithSize) {
+  int iterations[2] = {0, 0};
+  const int sizes[2] = {32, 128};
+  for (int k = 0; k < 2; ++k) {
+    Eigen::VectorXd x;
+    const mlpgr::SolveReport r = solve(bordered_neumann(sizes[k]), mlpgr::SolverOptions{}, x);
+    ASSERT_TRUE(r.ok) << r.message;
+    iterations[k] = r.iterations;
+  }
+  std::printf("GMRES + AMG iterations: %d at 32^2, %d at 128^2 unknowns\n", iterations[0], iterations[1]);
+  EXPECT_LE(iterations[1], 3 * iterations[0] + 10);  // ILU-type preconditioners grow ~4x here
+}
+
+TEST(LinearSolver, GmresAmgGivesTheSameBytesOnOneAndTwoThreads) {
+  const System s = bordered_neumann(160);  // 25 601 unknowns: above the size where loops go parallel
+  Eigen::VectorXd x1, x2;
+  omp_set_num_threads(1);
+  const mlpgr::SolveReport r1 = solve(s, mlpgr::SolverOptions{}, x1);
+  omp_set_num_threads(2);
+  const mlpgr::SolveReport r2 = solve(s, mlpgr::SolverOptions{}, x2);
+  ASSERT_TRUE(r1.ok) << r1.message;
+  ASSERT_TRUE(r2.ok) << r2.message;
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  ASSERT_EQ(x1.size(), x2.size());
+  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+}
+
+TEST(LinearSolver, NonConvergenceIsReportedNotAccepted) {
+  mlpgr::SolverOptions o;
+  o.max_iterations = 2;
+  Eigen::VectorXd x;
+  const mlpgr::SolveReport r = solve(bordered_neumann(40), o, x);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.message.find("GMRES(100) + AMG did not converge in 2 iterations"), std::string::npos) << r.message;
+}
+
+}  // namespace
