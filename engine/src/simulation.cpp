@@ -8,6 +8,9 @@
 #include <sstream>
 #include <utility>
 
+#include <Eigen/SparseCore>
+#include <Eigen/SparseLU>
+
 #include "mlpgr/errors.hpp"
 #include "mlpgr/interface.hpp"
 #include "mlpgr/neighbours.hpp"
@@ -20,6 +23,10 @@
 namespace mlpgr {
 
 namespace {
+
+/// Largest sum of |weights| of a tangential-stress balance (viscous.hpp) that is imposed: 3.9 on a
+/// lattice, up to 15 on a disordered Rayleigh-Taylor interface, where it amplified noise.
+constexpr double kMaxTangentialGain = 6.0;
 
 double wall_clock() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -280,6 +287,89 @@ const StepReport& Simulation::step(double max_dt) {
     } else {
       const Fluid& f = spec_.fluids[P.phase[i]];
       u_star[i] += dt * (f.viscosity / f.density) * lap_u[i];
+    }
+  }
+  // Tangential-stress continuity, seed Eq. (9): an interface particle's tangential velocity is the
+  // one at which the two phases' one-sided tractions agree (docs/method.md §6). Diffused by the
+  // two-sided Laplacian above it would make the velocity gradient continuous instead, wrong by the
+  // viscosity ratio (two-layer channel, mu ratio 4: 19 % of u_max at the interface). The balance is
+  // taken on u*; interface particles are in each other's stencils, so their tangential velocities
+  // solve one small sparse system (Jacobi sweeps diverged on Rayleigh-Taylor). A particle keeps its
+  // diffused u* (counted) where a side's stencil fails or the balance would amplify its neighbours'
+  // velocities (sum of |weights| above kMaxTangentialGain; 3.9 on a lattice).
+  std::int64_t tangential_fallbacks = 0;
+  if (phases == 2 && spec_.method.tangential_stress) {
+    const std::array<double, 2> mu = {spec_.fluids[0].viscosity, spec_.fluids[1].viscosity};
+    std::vector<std::int64_t> balanced_at;
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (P.kind[i] == Kind::fluid && P.is_interface(i)) balanced_at.push_back(i);
+    }
+    const std::int64_t m = static_cast<std::int64_t>(balanced_at.size());
+    std::vector<TangentialStressMap> maps(m);
+    std::vector<char> ok(m, 0);
+#pragma omp parallel
+    {
+      VelocityScratch scratch;
+#pragma omp for schedule(static)
+      for (std::int64_t k = 0; k < m; ++k) {
+        const std::int64_t i = balanced_at[k];
+        const Vec2& nrm = geometry.normal[i];
+        if (!(nrm.squaredNorm() > 0.5) || !tangential_stress_map(P, domain, nb.of(i), i, nrm, mu, rs, scratch, maps[k])) {
+          continue;
+        }
+        double gain = std::abs(maps[k].normal_weight);
+        for (const Vec2& w : maps[k].weight) gain += w.cwiseAbs().sum();
+        ok[k] = gain <= kMaxTangentialGain ? 1 : 0;
+      }
+    }
+    std::vector<std::int64_t> unknown_of(n, -1);
+    std::int64_t unknowns = 0;
+    for (std::int64_t k = 0; k < m; ++k) {
+      if (ok[k]) {
+        unknown_of[balanced_at[k]] = unknowns++;
+      } else {
+        ++tangential_fallbacks;
+      }
+    }
+    // x_k = u_t at balanced particle k; u_j = (n_j . u*_j) n_j + x_j t_j there, u*_j elsewhere.
+    const auto tangent = [&](std::int64_t i) { return Vec2(-geometry.normal[i].y(), geometry.normal[i].x()); };
+    std::vector<Eigen::Triplet<double>> entries;
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(unknowns);
+    for (std::int64_t k = 0; k < m; ++k) {
+      const std::int64_t i = balanced_at[k];
+      const std::int64_t row = unknown_of[i];
+      if (row < 0) continue;
+      const TangentialStressMap& map = maps[k];
+      entries.emplace_back(row, row, 1.0);
+      rhs(row) += map.normal_weight * geometry.normal[i].dot(u_star[i]);
+      for (std::size_t q = 0; q < map.index.size(); ++q) {
+        const std::int32_t j = map.index[q];
+        const std::int64_t col = unknown_of[j];
+        if (col < 0) {
+          rhs(row) += map.weight[q].dot(u_star[j]);
+        } else {
+          const Vec2& nj = geometry.normal[j];
+          rhs(row) += map.weight[q].dot(nj) * nj.dot(u_star[j]);
+          entries.emplace_back(row, col, -map.weight[q].dot(tangent(j)));
+        }
+      }
+    }
+    if (unknowns > 0) {
+      Eigen::SparseMatrix<double> a(unknowns, unknowns);
+      a.setFromTriplets(entries.begin(), entries.end());
+      Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+      lu.compute(a);
+      Eigen::VectorXd x;
+      if (lu.info() == Eigen::Success) x = lu.solve(rhs);
+      if (lu.info() == Eigen::Success && x.allFinite()) {
+        for (std::int64_t i = 0; i < n; ++i) {
+          if (unknown_of[i] < 0) continue;
+          const Vec2& nrm = geometry.normal[i];
+          u_star[i] = nrm.dot(u_star[i]) * nrm + x(unknown_of[i]) * tangent(i);
+        }
+      } else {
+        tangential_fallbacks += unknowns;  // singular: every interface particle keeps its diffused u*
+      }
     }
   }
   rep.timings.viscous = wall_clock() - t0;
@@ -695,6 +785,7 @@ const StepReport& Simulation::step(double max_dt) {
   rep.interface_particles = 0;
   for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;
   rep.one_sided_fallbacks = one_sided_fallbacks;
+  rep.tangential_fallbacks = tangential_fallbacks;
   rep.failed_curvature_fits = geometry.failed_fits;
   rep.timings.correction = wall_clock() - t0;
   rep.timings.total = wall_clock() - t_start;

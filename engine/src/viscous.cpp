@@ -8,8 +8,12 @@
 
 namespace mlpgr {
 
-bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
-                          std::size_t i, int phase, double support, VelocityScratch& s, Mat2& grad, Vec2& lap) {
+namespace {
+
+/// The one-sided stencil of velocity_derivatives: offsets, particles and quadratic WLS gradient and
+/// Laplacian coefficients in the scratch buffers. False when the stencil is singular.
+bool one_sided_stencil(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                       std::size_t i, int phase, double support, VelocityScratch& s) {
   s.offsets.clear();
   s.used.clear();
   for (std::int32_t j : neighbours) {
@@ -23,15 +27,58 @@ bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, st
   }
   s.lap.resize(s.offsets.size());
   s.grad.resize(s.offsets.size());
+  return wls_quadratic(s.offsets, support, s.grad, s.lap);
+}
+
+}  // namespace
+
+bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                          std::size_t i, int phase, double support, VelocityScratch& s, Mat2& grad, Vec2& lap) {
   grad.setZero();
   lap.setZero();
-  if (!wls_quadratic(s.offsets, support, s.grad, s.lap)) return false;
+  if (!one_sided_stencil(particles, domain, neighbours, i, phase, support, s)) return false;
   const Vec2& ui = particles.velocity[i];
   for (std::size_t k = 0; k < s.used.size(); ++k) {
     const Vec2 du = particles.velocity[s.used[k]] - ui;
     lap += s.lap[k] * du;
     grad += du * s.grad[k].transpose();
   }
+  return true;
+}
+
+double TangentialStressMap::apply(std::span<const Vec2> velocity, std::size_t i, const Vec2& normal) const {
+  double u_t = normal_weight * normal.dot(velocity[i]);
+  for (std::size_t k = 0; k < index.size(); ++k) u_t += weight[k].dot(velocity[index[k]]);
+  return u_t;
+}
+
+bool tangential_stress_map(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                           std::size_t i, const Vec2& normal, const std::array<double, 2>& mu, double support,
+                           VelocityScratch& s, TangentialStressMap& map) {
+  const Vec2 t(-normal.y(), normal.x());
+  // Phase a's traction t . (G + G^T) n, with G = sum_k (u_k - u_i) g_k^T and u_i = u_n n + u_t t,
+  // is mu_a (sum_k u_k . (t g_k.n + n g_k.t) - u_n sum_k g_k.t - u_t sum_k g_k.n). Equal tractions
+  // give u_t = (mu_1 r_1 - mu_0 r_0) / (mu_1 c_1 - mu_0 c_0) with c_a = sum_k g_k.n; that
+  // denominator is positive for one-sided stencils (phase 1 on the +n side, phase 0 on the other).
+  map.index.clear();
+  map.weight.clear();
+  double coef[2] = {0.0, 0.0};
+  double normal_coef = 0.0;
+  for (int a = 0; a < 2; ++a) {
+    if (!one_sided_stencil(particles, domain, neighbours, i, a, support, s)) return false;
+    const double sign = a == 1 ? mu[1] : -mu[0];
+    for (std::size_t k = 0; k < s.used.size(); ++k) {
+      const Vec2& g = s.grad[k];
+      map.index.push_back(s.used[k]);
+      map.weight.push_back(sign * (g.dot(normal) * t + g.dot(t) * normal));
+      coef[a] += g.dot(normal);
+      normal_coef -= sign * g.dot(t);
+    }
+  }
+  const double denom = mu[1] * coef[1] - mu[0] * coef[0];
+  if (!(denom > 0.25 * (mu[0] + mu[1]) / support)) return false;
+  for (Vec2& w : map.weight) w /= denom;
+  map.normal_weight = normal_coef / denom;
   return true;
 }
 

@@ -1091,6 +1091,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.centre_term = m.at("centre_term").get<std::string>() == "nodal" ? mlpgr::CentreTerm::nodal : mlpgr::CentreTerm::mls;
   spec.method.shifting = m.at("shifting").get<bool>();
   spec.method.snap_interface = m.at("snap_interface").get<bool>();
+  spec.method.tangential_stress = m.at("tangential_stress").get<bool>();
   spec.method.shifting_coefficient = m.at("shifting_coefficient").get<double>();
   spec.method.remesh_interval = m.at("remesh_interval").get<int>();
   spec.method.solver_fallback = m.at("solver_fallback").get<bool>();

@@ -90,6 +90,9 @@ struct MethodOptions {
   /// Off by measurement: on rayleigh-taylor-linear at dx = 1/80 it made the growth rate 1.037 (-9 %,
   /// noisy amplitude) against 1.1467 (+0.18 %) without it.
   bool snap_interface = false;
+  /// Two fluids: tangential-stress continuity (seed Eq. 9) sets the tangential intermediate velocity
+  /// of interface particles (viscous.hpp tangential_stress_velocity). Off only as a control.
+  bool tangential_stress = true;
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx

@@ -29,6 +29,8 @@ struct StepReport {
   std::int64_t interface_particles = 0;  ///< fluid particles with two pressures this step
   /// Interface one-sided velocity stencils that were singular and used both phases instead.
   std::int64_t one_sided_fallbacks = 0;
+  /// Interface particles where tangential-stress continuity could not be imposed (kept the diffused u*).
+  std::int64_t tangential_fallbacks = 0;
   std::int64_t failed_curvature_fits = 0;  ///< interface particles whose curve fit failed (kappa = 0)
 };
 

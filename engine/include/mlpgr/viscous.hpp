@@ -3,6 +3,7 @@
 /// over the fluid neighbours of the same phase and the wall particles (whose velocity carries the
 /// wall condition); dummy particles are left out so the stencil is one-sided at walls and at the
 /// interface.
+#include <array>
 #include <span>
 #include <vector>
 
@@ -37,5 +38,26 @@ struct VelocityScratch {
 /// when the stencil is singular.
 bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
                           std::size_t i, int phase, double support, VelocityScratch& scratch, Mat2& grad, Vec2& lap);
+
+/// Tangential-stress continuity, seed Eq. (9), at an interface particle i as an affine map of the
+/// velocities around it: u_i . t = sum_k weight_k . u_k + normal_weight (u_i . n), t = n rotated by
+/// +90 degrees, is the tangential velocity at which the one-sided tangential tractions of the two
+/// phases agree, mu_0 (t . G_0 n + n . G_0 t) = mu_1 (t . G_1 n + n . G_1 t); G_a is the one-sided
+/// quadratic WLS velocity gradient of phase a (the stencils of velocity_derivatives).
+struct TangentialStressMap {
+  std::vector<std::int32_t> index;
+  std::vector<Vec2> weight;
+  double normal_weight = 0.0;
+  /// Applies the map to a velocity field (u_i . n taken from it).
+  [[nodiscard]] double apply(std::span<const Vec2> velocity, std::size_t i, const Vec2& normal) const;
+};
+
+/// Builds the map of TangentialStressMap at interface particle i; `normal` points from phase 0 to
+/// phase 1, mu are the dynamic viscosities. The weights of a uniform field sum to one. Returns false
+/// when a phase has too few particles for its stencil or the balance is ill-conditioned (its
+/// coefficient below 0.25 (mu_0 + mu_1) / h, h = support).
+bool tangential_stress_map(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
+                           std::size_t i, const Vec2& normal, const std::array<double, 2>& mu, double support,
+                           VelocityScratch& scratch, TangentialStressMap& map);
 
 }  // namespace mlpgr
