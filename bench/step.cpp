@@ -68,7 +68,7 @@ CaseSpec vortex_box(std::int64_t target_fluid_particles) {
 }
 
 mlpgr::LinearSolverKind solver_of(std::int64_t arg) {
-  return arg == 0 ? mlpgr::LinearSolverKind::bicgstab : mlpgr::LinearSolverKind::umfpack;  // bicgstab: the iterative kind
+  return arg == 0 ? mlpgr::LinearSolverKind::gmres_amg : mlpgr::LinearSolverKind::umfpack;
 }
 
 struct Prepared {

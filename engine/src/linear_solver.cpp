@@ -419,6 +419,16 @@ std::string method_name(const SolverOptions& o) {
 
 }  // namespace
 
+SolverOptions solver_options(LinearSolverKind kind) {
+  SolverOptions o;
+  o.kind = kind;
+  if (kind == LinearSolverKind::bicgstab_ilut) {
+    o.krylov = KrylovMethod::bicgstab;
+    o.preconditioner = Preconditioner::ilut;
+  }
+  return o;
+}
+
 SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options) {
   SolveReport report;
   equilibrate_rows(a, b);

@@ -658,21 +658,20 @@ const StepReport& Simulation::step(double max_dt) {
     x[r] = own || !had_other ? state_.nodal_pressure[i] : state_.nodal_pressure_other[i];
   }
   x[lambda_column] = 0.0;
-  SolverOptions so;
-  so.kind = spec_.method.solver;
+  SolverOptions so = solver_options(spec_.method.solver);
   so.tolerance = spec_.method.solver_tolerance;
   so.max_iterations = spec_.method.solver_max_iterations;
   const Eigen::VectorXd guess = x;
   rep.solve = solve_linear(a, rhs, x, so);
-  if (!rep.solve.ok && so.kind == LinearSolverKind::bicgstab && spec_.method.solver_fallback) {
-    // BiCGSTAB/ILUT can break down on these non-symmetric systems (seen on coarse channels);
-    // the direct solver then decides, and the report says so.
+  if (!rep.solve.ok && so.kind != LinearSolverKind::umfpack && spec_.method.solver_fallback) {
+    // A Krylov solve can break down on these non-symmetric systems (BiCGSTAB/ILUT did on coarse
+    // channels); the direct solver then decides, and the report says so.
     const std::string why = rep.solve.message;
     x = guess;
     so.kind = LinearSolverKind::umfpack;
     rep.solve = solve_linear(a, rhs, x, so);
     rep.solve.fell_back = true;
-    rep.solve.message = "BiCGSTAB failed (" + why + "); " + (rep.solve.ok ? "solved with UMFPACK" : rep.solve.message);
+    rep.solve.message = "the iterative solve failed (" + why + "); " + (rep.solve.ok ? "solved with UMFPACK" : rep.solve.message);
   }
   rep.timings.solve = wall_clock() - t0;
   if (!rep.solve.ok) throw NumericalError(where(state_, dt) + ": pressure solve failed: " + rep.solve.message);

@@ -1096,7 +1096,9 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.remesh_interval = m.at("remesh_interval").get<int>();
   spec.method.solver_fallback = m.at("solver_fallback").get<bool>();
   spec.method.solver =
-      m.at("solver").get<std::string>() == "umfpack" ? LinearSolverKind::umfpack : LinearSolverKind::bicgstab;
+      m.at("solver").get<std::string>() == "umfpack"    ? LinearSolverKind::umfpack
+      : m.at("solver").get<std::string>() == "bicgstab" ? LinearSolverKind::bicgstab_ilut
+                                                        : LinearSolverKind::gmres_amg;
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();
   spec.method.solver_max_iterations = m.at("solver_max_iterations").get<int>();
   spec.method.interface_radius = m.at("interface_radius").get<double>();

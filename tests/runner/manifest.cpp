@@ -603,7 +603,7 @@ TEST(ManifestResolve, DefaultsAreFilledAndMatchTheEngineDefaults) {
   // Every default of the schema is written out in the resolved case.
   EXPECT_EQ(doc["description"], "");
   EXPECT_EQ(doc["method"]["jump_condition"], "high-viscosity");
-  EXPECT_EQ(doc["method"]["solver"], "bicgstab");
+  EXPECT_EQ(doc["method"]["solver"], "gmres-amg");
   EXPECT_EQ(doc["time"]["cfl"], 0.25);
   EXPECT_EQ(doc["fill"][1]["velocity"], json({0.0, 0.0}));
   EXPECT_EQ(doc["output"]["checkpoint_interval_wall"], 600.0);

@@ -70,10 +70,10 @@ TEST(LinearSolver, EverySolverReachesTheManufacturedSolution) {
   };
   using K = mlpgr::KrylovMethod;
   using P = mlpgr::Preconditioner;
-  const Case cases[] = {{mlpgr::LinearSolverKind::bicgstab, K::gmres, P::amg},
-                        {mlpgr::LinearSolverKind::bicgstab, K::bicgstab, P::amg},
-                        {mlpgr::LinearSolverKind::bicgstab, K::gmres, P::ilut},
-                        {mlpgr::LinearSolverKind::bicgstab, K::bicgstab, P::ilut},
+  const Case cases[] = {{mlpgr::LinearSolverKind::gmres_amg, K::gmres, P::amg},
+                        {mlpgr::LinearSolverKind::gmres_amg, K::bicgstab, P::amg},
+                        {mlpgr::LinearSolverKind::gmres_amg, K::gmres, P::ilut},
+                        {mlpgr::LinearSolverKind::gmres_amg, K::bicgstab, P::ilut},
                         {mlpgr::LinearSolverKind::umfpack, K::gmres, P::amg}};
   for (const Case& c : cases) {
     mlpgr::SolverOptions o;

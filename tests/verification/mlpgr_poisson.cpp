@@ -135,11 +135,11 @@ void convergence(bool neumann, mlpgr::CentreTerm centre, double min_order) {
   const int ns[] = {16, 32, 64};
   double e[3];
   int it[3];
-  std::printf("MLPG_R Poisson, %s, centre term %s: dx, max-norm error, order, BiCGSTAB iterations\n",
+  std::printf("MLPG_R Poisson, %s, centre term %s: dx, max-norm error, order, GMRES+AMG iterations\n",
               neumann ? "Neumann on left and bottom, Dirichlet elsewhere" : "Dirichlet boundary",
               centre == mlpgr::CentreTerm::mls ? "by MLS" : "nodal");
   for (int k = 0; k < 3; ++k) {
-    e[k] = solve_error(ns[k], neumann, mlpgr::LinearSolverKind::bicgstab, centre, &it[k]);
+    e[k] = solve_error(ns[k], neumann, mlpgr::LinearSolverKind::gmres_amg, centre, &it[k]);
     if (k == 0) {
       std::printf("  1/%-3d %.3e   -     %d\n", ns[k], e[k], it[k]);
     } else {
@@ -168,7 +168,7 @@ TEST(MlpgrPoisson, NeumannOnTwoSidesConverges) {
 
 // The direct and the iterative solver must agree on the same system.
 TEST(MlpgrPoisson, UmfpackAndBicgstabAgree) {
-  const double e1 = solve_error(32, false, mlpgr::LinearSolverKind::bicgstab, mlpgr::CentreTerm::mls);
+  const double e1 = solve_error(32, false, mlpgr::LinearSolverKind::gmres_amg, mlpgr::CentreTerm::mls);
   const double e2 = solve_error(32, false, mlpgr::LinearSolverKind::umfpack, mlpgr::CentreTerm::mls);
   EXPECT_NEAR(e1, e2, 1e-3 * e1);
 }

@@ -70,7 +70,10 @@ struct FillEntry {
 };
 
 enum class JumpCondition { high_viscosity, low_viscosity };
-enum class LinearSolverKind { bicgstab, umfpack };
+/// The pressure solver (`method.solver`): GMRES(100) with a smoothed-aggregation AMG preconditioner
+/// (default, by measurement: docs/performance.md), BiCGSTAB with ILUT (method-notes §10), or the
+/// direct UMFPACK.
+enum class LinearSolverKind { gmres_amg, bicgstab_ilut, umfpack };
 /// How the MLPG_R row takes the pressure at the sub-domain centre (method-notes §3.5): by MLS,
 /// p^h(x_I), or as the row particle's own nodal unknown p_I.
 enum class CentreTerm { mls, nodal };
@@ -96,10 +99,10 @@ struct MethodOptions {
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
-  LinearSolverKind solver = LinearSolverKind::bicgstab;
+  LinearSolverKind solver = LinearSolverKind::gmres_amg;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
   int solver_max_iterations = 2000;
-  bool solver_fallback = true;  ///< when BiCGSTAB fails, solve that step with UMFPACK (and log it)
+  bool solver_fallback = true;  ///< when the iterative solve fails, solve that step with UMFPACK (and log it)
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
   double interface_threshold = 0.05;  ///< normalised absolute density gradient threshold beta
   double curvature_radius = 3.5;      ///< curvature fit radius / dx (method-notes §7)

@@ -3,11 +3,11 @@
 /// warm-started, or SuiteSparse UMFPACK (direct) through Eigen's wrapper. Rows are equilibrated
 /// (divided by their largest coefficient) before either solver runs.
 ///
-/// The iterative solver (`LinearSolverKind::bicgstab`, the manifest's "bicgstab") is by default
-/// restarted GMRES(100), right-preconditioned by a smoothed-aggregation algebraic multigrid V-cycle:
-/// chosen by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needs 32 and
+/// The default solver (`LinearSolverKind::gmres_amg`, the manifest's "gmres-amg") is restarted
+/// GMRES(100), right-preconditioned by a smoothed-aggregation algebraic multigrid V-cycle: chosen
+/// by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needs 32 and
 /// 58 iterations at 1e4 and 1e5 particles and is 4 (1e4) to 10 (1e5) times faster than UMFPACK,
-/// where BiCGSTAB + ILUT (the method-notes proposal, still selectable here) needs ~60 iterations at
+/// where BiCGSTAB + ILUT (the method-notes proposal, "bicgstab") needs ~60 iterations at
 /// 1e4 and stalls at a true residual of 3e-5 at 4e4 to 1e5.
 #include <Eigen/SparseCore>
 #include <string>
@@ -30,7 +30,9 @@ enum class KrylovMethod { gmres, bicgstab };
 enum class Preconditioner { amg, ilut };
 
 struct SolverOptions {
-  LinearSolverKind kind = LinearSolverKind::bicgstab;  ///< bicgstab: the iterative solver below
+  /// umfpack: direct; otherwise the iterative solver given by krylov and preconditioner
+  /// (solver_options sets them from the kind).
+  LinearSolverKind kind = LinearSolverKind::gmres_amg;
   KrylovMethod krylov = KrylovMethod::gmres;
   Preconditioner preconditioner = Preconditioner::amg;
   int gmres_restart = 100;  ///< 50 took 72 instead of 58 iterations at N = 1e5
@@ -39,6 +41,9 @@ struct SolverOptions {
   double ilut_drop_tolerance = 1e-4;
   int ilut_fill_factor = 4;
 };
+
+/// The options of a solver kind: GMRES + AMG, BiCGSTAB + ILUT or UMFPACK, other fields at their defaults.
+SolverOptions solver_options(LinearSolverKind kind);
 
 /// Solves A x = b; x holds the initial guess on entry (warm start) and the solution on exit.
 /// A and b are equilibrated in place. Never throws on non-convergence: the caller decides (the
