@@ -1,6 +1,7 @@
 #include "mlpgr/boundaries.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -86,6 +87,7 @@ void apply_wall_velocity(ParticleSet& particles, const WallGeometry& walls, cons
     Eigen::Matrix4d a = Eigen::Matrix4d::Zero();
     Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
     int used = 0;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
     for (std::int64_t k = nb_offsets[i]; k < nb_offsets[i + 1]; ++k) {
       const std::int32_t j = nb_indices[k];
       if (particles.kind[j] != Kind::fluid) continue;
@@ -95,13 +97,23 @@ void apply_wall_velocity(ParticleSet& particles, const WallGeometry& walls, cons
       const double s = d.dot(tan) / support, m = d.dot(nrm) / support;
       const Eigen::Vector4d p(1.0, s, s * s, m * m);
       a += w * p * p.transpose();
-      rhs += w * p * particles.velocity[j].dot(tan);
+      const double uj = particles.velocity[j].dot(tan);
+      rhs += w * p * uj;
+      lo = std::min(lo, uj);
+      hi = std::max(hi, uj);
       ++used;
     }
     double ut = 0.0;
     if (used >= 4) {
       Eigen::LDLT<Eigen::Matrix4d> ldlt(a);
       if (ldlt.info() == Eigen::Success && ldlt.rcond() > 1e-12) ut = ldlt.solve(rhs)[0];
+      // The fit extrapolates to the wall: a poorly spread set of fluid neighbours (a gap along the
+      // wall) made it overshoot to 1.7 next to speeds of 0.2 (rising bubble, dx = 1/40, t = 0.64),
+      // and the slip wall then drove the flow. A genuine wall extremum (a profile symmetric about
+      // the wall) exceeds the neighbours' range by much less than that range, so the value is
+      // bounded to the range widened by itself on each side.
+      const double margin = hi - lo;
+      ut = std::clamp(ut, lo - margin, hi + margin);
     }
     particles.velocity[i] = ut * tan;
   }

@@ -27,7 +27,8 @@ WallGeometry classify_walls(const ParticleSet& particles, const Domain& domain, 
 /// Velocity of wall particles after a step: zero on no-slip walls; on slip walls zero normal
 /// component and the tangential component of a least-squares fit over the fluid neighbours
 /// within `support` with basis [1, s, s^2, n^2] (s along the wall, n along its normal), which
-/// builds in d u_t / d n = 0. Dummy particles take their anchor's velocity.
+/// builds in d u_t / d n = 0, clamped to [lo - (hi - lo), hi + (hi - lo)] where lo and hi are the
+/// smallest and largest u_t of those neighbours. Dummy particles take their anchor's velocity.
 void apply_wall_velocity(ParticleSet& particles, const WallGeometry& walls, const Domain& domain,
                          std::span<const std::int64_t> nb_offsets, std::span<const std::int32_t> nb_indices,
                          double support);
