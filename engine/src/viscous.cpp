@@ -46,12 +46,6 @@ bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, st
   return true;
 }
 
-double TangentialStressMap::apply(std::span<const Vec2> velocity, std::size_t i, const Vec2& normal) const {
-  double u_t = normal_weight * normal.dot(velocity[i]);
-  for (std::size_t k = 0; k < index.size(); ++k) u_t += weight[k].dot(velocity[index[k]]);
-  return u_t;
-}
-
 bool tangential_stress_map(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
                            std::size_t i, const Vec2& normal, const std::array<double, 2>& mu, double support,
                            VelocityScratch& s, TangentialStressMap& map) {

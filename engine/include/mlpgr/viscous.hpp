@@ -48,8 +48,6 @@ struct TangentialStressMap {
   std::vector<std::int32_t> index;
   std::vector<Vec2> weight;
   double normal_weight = 0.0;
-  /// Applies the map to a velocity field (u_i . n taken from it).
-  [[nodiscard]] double apply(std::span<const Vec2> velocity, std::size_t i, const Vec2& normal) const;
 };
 
 /// Builds the map of TangentialStressMap at interface particle i; `normal` points from phase 0 to
