@@ -227,19 +227,29 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
 
 // A resumed two-phase run equals an uninterrupted one (the interface flags, wall phases and the
 // second pressures are part of the checkpoint): rayleigh-taylor at 30 x 60 to t = 1, once straight
-// through and once stopped by --max-wall and resumed; every history column but the wall-clock ones
-// must agree exactly.
+// through and once stopped by SIGTERM after its fifth step and resumed; every history column but
+// the wall-clock ones must agree exactly. (A --max-wall 1 stop was not reliable: with the faster
+// solver the whole run sometimes took less than a second.)
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
   TempDir tmp("rt-resume");
   const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("rayleigh-taylor")) +
                            " --quiet --threads 2 --set particles.spacing=0.03333333333333333"
                            " --set output.snapshot_interval=0.25 --set time.end=1.0 --out ";
   run_ok(base + q(tmp / "straight"));
-  // Interrupted by its wall-time limit (exit 75, a checkpoint at a step boundary), then resumed.
+  // Interrupted by SIGTERM once history.csv has a header and five steps (exit 75, a checkpoint at a
+  // step boundary), then resumed.
+  const std::string history = q(tmp / "resumed" / "history.csv");
+  {
+    std::ofstream script(tmp / "interrupt.sh");
+    script << base << q(tmp / "resumed") << " &\npid=$!\n"
+           << "while kill -0 $pid 2>/dev/null && ! { [ -f " << history << " ] && [ $(wc -l < " << history
+           << ") -ge 7 ]; }; do sleep 0.02; done\n"
+           << "kill -TERM $pid\nwait $pid\n";
+  }
   int status = 0;
-  run(base + q(tmp / "resumed") + " --max-wall 1", status);
+  run("bash " + q(tmp / "interrupt.sh"), status);
   ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 75) << "the run was expected to stop at its 1 s wall-time limit";
+  ASSERT_EQ(WEXITSTATUS(status), 75) << "the run was expected to stop on SIGTERM with a checkpoint";
   run_ok(q(bin("mlpgr-runner")) + " resume " + q(tmp / "resumed") + " --quiet --threads 2");
   const Csv a = read_csv(tmp / "straight" / "history.csv");
   const Csv b = read_csv(tmp / "resumed" / "history.csv");
