@@ -18,9 +18,11 @@
 # SIGUSR1 at the first such check after it starts. So the test submits the array half a straight
 # run's time before such a check: the first segment of each task stops halfway, the requeued one
 # runs to the end (the case needs 8-20 s of one core). A requeued task waits cred_expire (10 s)
-# before it is eligible again, and the test lets it: moving its start to now (scontrol update
-# StartTime=now) raced with the revoked credential of its first segment, and slurmd then killed the
-# task ("Job credential revoked", seen once in two fresh-clone runs).
+# before it is eligible again, and then for the scheduler's next pass, which can coincide with the
+# next signal check (the task is then signalled again at once, seen four times in a row). So once
+# 12 s have passed since the requeue the test moves its start to now (scontrol update
+# StartTime=now), as an operator could. Doing that at once raced with the revoked credential of
+# the first segment, and slurmd killed the task ("Job credential revoked").
 set -uo pipefail
 
 if [ "${MLPGR_SKIP_SLURM:-0}" = 1 ]; then
@@ -185,15 +187,24 @@ echo "$SUBMIT"
 JOB=$(echo "$SUBMIT" | sed -n 's/^submitted .*: job \([0-9]*\)$/\1/p')
 [ -n "$JOB" ] || fail "no job id in: $SUBMIT"
 
-# 5. Wait for both tasks (a requeued one starts again about cred_expire + 10 s later).
+# 5. Wait for both tasks; a requeued task is started 12 s after its requeue (cred_expire + 2 s).
 all_done() {
   for t in "${TASKS[@]}"; do
     grep -q '"state": "done"' "$BASE/runs/$t/slurm.json" 2>/dev/null || return 1
   done
 }
+declare -A PENDING_SINCE=()
 deadline=$(($(date +%s) + 120))
 until all_done; do
   [ "$(date +%s)" -lt "$deadline" ] || { squeue; fail "the tasks did not finish within 120 s"; }
+  for id in $(squeue -h -t PD -j "$JOB" -o '%i %r' 2>/dev/null | awk '$2 == "BeginTime" {print $1}'); do
+    key=${id//[^0-9]/_}
+    [ -n "${PENDING_SINCE[$key]:-}" ] || PENDING_SINCE[$key]=$(date +%s)
+    if [ $(($(date +%s) - PENDING_SINCE[$key])) -ge 12 ]; then
+      scontrol update JobId="$id" StartTime=now 2>/dev/null && log "started requeued task $id now"
+      unset "PENDING_SINCE[$key]"
+    fi
+  done
   sleep 0.5
 done
 for _ in $(seq 1 40); do  # the task's batch script ends right after it records done
