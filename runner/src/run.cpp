@@ -19,6 +19,7 @@
 #include "mlpgr/simulation.hpp"
 #include "mlpgr/time_step.hpp"
 #include "mlpgr/version.hpp"
+#include "profile.hpp"
 #include "progress.hpp"
 #include "run_dir.hpp"
 #include "signals.hpp"
@@ -136,6 +137,7 @@ class Session {
   void write_checkpoint();
   void record_status(const std::string& state, const std::string& message);
   HistoryRow history_row(const StepReport* rep) const;
+  void log_profile();
   [[nodiscard]] double wall_total() const { return wall_at_start_ + seconds_since(g_process_start); }
   [[nodiscard]] bool max_wall_reached() const;
 
@@ -159,6 +161,8 @@ class Session {
   double snapshot_seconds_ = -1.0;
   std::deque<double> step_seconds_;
   int threads_ = 0;
+  Profile profile_;
+  const Clock::time_point session_start_ = Clock::now();
 };
 
 void Session::prepare_case() {
@@ -318,8 +322,14 @@ HistoryRow Session::history_row(const StepReport* rep) const {
     row.t_assembly = rep->timings.assembly;
     row.t_solve = rep->timings.solve;
     row.t_correction = rep->timings.correction;
+    row.t_interface = rep->timings.interface;
   }
   return row;
+}
+
+void Session::log_profile() {
+  if (profile_.steps() == 0) return;
+  for (const std::string& line : profile_.table(seconds_since(session_start_))) log_.info(line);
 }
 
 void Session::write_snapshot() {
@@ -415,6 +425,7 @@ int Session::loop() {
       log_.file_only(msg);
       log_.file_only(last_checkpoint_.empty() ? "no checkpoint was written before the failure"
                                               : "the last good checkpoint stays: " + last_checkpoint_);
+      log_profile();
       record_status("failed", msg);
       throw;
     }
@@ -427,38 +438,56 @@ int Session::loop() {
       sim_ = std::make_unique<Simulation>(spec, std::move(landed));
     }
     if (rep.solve.fell_back) log_.file_only("step " + std::to_string(sim_->state().step) + ": " + rep.solve.message);
-    history_->append(history_row(&rep));
+    HistoryRow row = history_row(&rep);
+    // The step's snapshot and checkpoint come before its history row, so that the row can say what
+    // they cost; the end of the run writes both here too, as part of its last step.
+    const auto io_start = Clock::now();
     const State& now = sim_->state();
     const double slack = time_slack(now.dt);
-    if (interval > 0.0 && now.time >= static_cast<double>(rs_.next_snapshot) * interval - slack) {
-      write_snapshot();
-      while (static_cast<double>(rs_.next_snapshot) * interval <= now.time + slack) ++rs_.next_snapshot;
-    }
     const bool at_end = rs_.t_end - now.time <= slack;
+    if ((interval > 0.0 && now.time >= static_cast<double>(rs_.next_snapshot) * interval - slack) ||
+        (at_end && rs_.last_snapshot_step != now.step)) {
+      write_snapshot();
+      while (interval > 0.0 && static_cast<double>(rs_.next_snapshot) * interval <= now.time + slack) {
+        ++rs_.next_snapshot;
+      }
+    }
     const bool by_steps = out.checkpoint_interval_steps > 0 && now.step % out.checkpoint_interval_steps == 0;
     const bool by_wall = out.checkpoint_interval_wall > 0.0 &&
                          seconds_since(last_checkpoint_wall_) >= out.checkpoint_interval_wall;
-    if (!at_end && (by_steps || by_wall)) write_checkpoint();
+    if (at_end || by_steps || by_wall) write_checkpoint();
+    row.t_io = seconds_since(io_start);
+    row.t_step = seconds_since(t0);
+    row.t_other = row.t_step - (row.t_neighbours + row.t_interface + row.t_viscous + row.t_assembly +
+                                row.t_solve + row.t_correction + row.t_io);
+    row.wall_s = wall_total();
+    history_->append(row);
+    profile_.add_step(row);
     step_seconds_.push_back(seconds_since(t0));
     if (step_seconds_.size() > 5) step_seconds_.pop_front();
     if (progress_->update(now.time, now.step, now.dt)) record_status("running", "");
   }
   log_.end_live();
   const State& s = sim_->state();
+  const auto io_start = Clock::now();
   if (done) {
     if (rs_.last_snapshot_step != s.step) write_snapshot();
     if (last_checkpoint_step_ != s.step) write_checkpoint();
+    profile_.add_io(seconds_since(io_start));
     const std::string msg = "done: t = " + format_double(s.time) + ", step " + std::to_string(s.step) + ", " +
                             format_duration(wall_total()) + " of wall time";
     record_status("done", msg);
+    log_profile();
     log_.info(msg);
     return 0;
   }
   if (last_checkpoint_step_ != s.step) write_checkpoint();
+  profile_.add_io(seconds_since(io_start));
   const std::string msg = stop_reason + " at step " + std::to_string(s.step) +
                           ", t = " + format_double(s.time) + "; checkpoint " + last_checkpoint_ +
                           "; `mlpgr-runner resume " + paths_.root.string() + "` continues";
   record_status("interrupted", msg);
+  log_profile();
   log_.info(msg);
   return exit_interrupted;
 }
@@ -499,10 +528,18 @@ int Session::execute() {
         log_.file_only("removed snapshot " + rel(f.path, paths_.root) + " beyond the starting point");
       }
     }
-    if (start_step == 0) history_->append(history_row(nullptr));
+    double initial_io = 0.0;
     if (rs_.next_snapshot == 0) {
+      const auto io_start = Clock::now();
       write_snapshot();
       rs_.next_snapshot = 1;
+      initial_io = seconds_since(io_start);
+    }
+    profile_.add_io(initial_io);
+    if (start_step == 0) {
+      HistoryRow row0 = history_row(nullptr);
+      row0.t_io = row0.t_step = initial_io;
+      history_->append(row0);
     }
     log_.info("case " + spec.name + " (hash " + resolved_.hash + "), t_end = " + format_double(rs_.t_end) +
               ", " + std::to_string(threads_) + " thread" + (threads_ == 1 ? "" : "s"));

@@ -196,8 +196,10 @@ std::optional<RunStatus> read_status(const RunPaths& paths) {
 // history.csv
 
 const std::vector<std::string>& history_wall_clock_columns() {
-  static const std::vector<std::string> names = {"wall_s",     "t_neighbours", "t_viscous",
-                                                 "t_assembly", "t_solve",      "t_correction"};
+  // Appended after the first six (interfaces.md allows new columns, not renamed ones).
+  static const std::vector<std::string> names = {"wall_s",  "t_neighbours", "t_viscous",   "t_assembly",
+                                                 "t_solve", "t_correction", "t_interface", "t_io",
+                                                 "t_other", "t_step"};
   return names;
 }
 
@@ -221,12 +223,24 @@ History::History(const fs::path& path, const std::vector<std::string>& fluids, s
     std::string line;
     bool first = true;
     bool dropped = false;
+    std::string padding;  // empty cells for the columns an older runner did not write
     while (std::getline(in, line)) {
       if (first) {
         first = false;
-        if (line != header) warnings.push_back(path.string() + ": unexpected header, replaced");
+        if (line.size() < header.size() && header.compare(0, line.size(), line) == 0 &&
+            header[line.size()] == ',') {
+          // Written by an older runner with fewer timing columns: its rows are kept, the new
+          // columns left empty.
+          padding.assign(static_cast<std::size_t>(std::count(
+                             header.begin() + static_cast<std::ptrdiff_t>(line.size()), header.end(), ',')),
+                         ',');
+          dropped = true;  // rewrite with the new header
+        } else if (line != header) {
+          warnings.push_back(path.string() + ": unexpected header, replaced");
+        }
         continue;
       }
+      if (!padding.empty() && !line.empty()) line += padding;
       // A row is kept when it is whole (it ended with a newline and has every column) and its step
       // is not beyond the checkpoint.
       const bool whole = !in.eof() || (!text.empty() && text.back() == '\n');
@@ -274,6 +288,10 @@ void History::append(const HistoryRow& row) {
   add(row.t_assembly);
   add(row.t_solve);
   add(row.t_correction);
+  add(row.t_interface);
+  add(row.t_io);
+  add(row.t_other);
+  add(row.t_step);
   line += '\n';
   out_ << line;
   out_.flush();

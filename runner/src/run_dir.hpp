@@ -89,6 +89,10 @@ struct HistoryRow {
   // Wall-clock columns (they differ between runs that are otherwise identical):
   double wall_s = 0;  ///< wall seconds the run has spent up to the end of this step, all sessions
   double t_neighbours = 0, t_viscous = 0, t_assembly = 0, t_solve = 0, t_correction = 0;
+  double t_interface = 0;  ///< interface identification, normals and curvature
+  double t_io = 0;         ///< writing this step's snapshot and checkpoint (step 0: the initial snapshot)
+  double t_other = 0;      ///< t_step minus every part above: the rest of the engine step and the runner
+  double t_step = 0;       ///< the whole step in the runner, from the engine call to the end of its I/O
 };
 
 /// Names of the wall-clock columns of history.csv (the ones a bit-exact comparison leaves out).

@@ -91,15 +91,35 @@ TEST(RunDirectory, HoldsTheFilesSnapshotsCheckpointsAndStatusOfTheContract) {
   std::getline(history, header);
   EXPECT_EQ(header,
             "step,time,dt,max_speed,kinetic_energy,area_water,solver_iterations,solver_residual,wall_s,"
-            "t_neighbours,t_viscous,t_assembly,t_solve,t_correction");
+            "t_neighbours,t_viscous,t_assembly,t_solve,t_correction,t_interface,t_io,t_other,t_step");
   std::vector<double> times;
+  std::vector<double> io;
   std::string row;
   for (int step = 0; std::getline(history, row); ++step) {
     EXPECT_EQ(row.substr(0, row.find(',')), std::to_string(step));
-    const auto a = row.find(',') + 1;
-    times.push_back(std::stod(row.substr(a, row.find(',', a) - a)));
+    std::vector<double> cells;
+    std::stringstream ls(row);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) cells.push_back(std::stod(cell));
+    ASSERT_EQ(cells.size(), 18u) << row;
+    times.push_back(cells[1]);
+    // The parts t_neighbours ... t_io and t_other add up to t_step (docs/formats.md); every part is
+    // a measured duration, so none is negative (t_other by more than clock rounding).
+    double parts = 0.0;
+    for (std::size_t c = 9; c <= 16; ++c) {
+      EXPECT_GE(cells[c], c == 16 ? -1e-9 : 0.0) << "column " << c << " of " << row;
+      parts += cells[c];
+    }
+    EXPECT_NEAR(parts, cells[17], 1e-9) << row;
+    io.push_back(cells[15]);
   }
   ASSERT_EQ(times.size(), 41u);
+  // t_io is the snapshot and checkpoint writing of that step: step 0 writes the initial snapshot,
+  // step 7 a checkpoint, step 40 both; step 1 writes nothing.
+  EXPECT_GT(io[0], 0.0);
+  EXPECT_GT(io[7], 0.0);
+  EXPECT_GT(io[40], 0.0);
+  EXPECT_LT(io[1], io[40]);
   EXPECT_EQ(times.back(), 0.2);  // exactly: the last step lands on time.end
 
   // Snapshots: t = 0, then the first step at or past each multiple of 0.03 (with its own time),
@@ -140,6 +160,42 @@ TEST(RunDirectory, HoldsTheFilesSnapshotsCheckpointsAndStatusOfTheContract) {
   EXPECT_TRUE(contains(log, "Re(water) = 100")) << log;
   EXPECT_TRUE(contains(r.output, "Re(water) = 100")) << r.output;
   EXPECT_TRUE(contains(log, "done: t = 0.2, step 40")) << log;
+
+  // The profile of the session, on the terminal and in log.txt, before the final line.
+  for (const char* l : {"profile of this session: 40 steps", "  neighbours ", "  interface ", "  viscous ",
+                        "  assembly ", "  solve ", "  correction ", "  io ", "  other ", "  steps ",
+                        "  outside ", "  session "}) {
+    EXPECT_TRUE(contains(log, l)) << l << "\n" << log;
+    EXPECT_TRUE(contains(r.output, l)) << l << "\n" << r.output;
+  }
+  EXPECT_LT(log.find("profile of this session"), log.find("done: t = 0.2, step 40"));
+}
+
+TEST(RunDirectory, AHistoryWithoutTheNewerTimingColumnsIsKeptOnResume) {
+  // A run directory written by a runner that had only the first six wall-clock columns: its rows
+  // stay, with empty cells in the columns added since, and the new rows have every column.
+  TempDir tmp("rundir");
+  const fs::path out = tmp / "run";
+  ASSERT_EQ(run(tank_args(out, {"--quiet"})).code, 0);
+  std::istringstream in(read_file(out / "history.csv"));
+  std::string line, old_text;
+  while (std::getline(in, line)) {
+    for (int k = 0; k < 4; ++k) line.erase(line.rfind(','));
+    old_text += line + "\n";
+  }
+  write_file(out / "history.csv", old_text);
+  const Result r = run({"resume", out.string(), "--end-time", "0.25", "--threads", "1"});
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_FALSE(contains(r.output, "unexpected header")) << r.output;
+  EXPECT_FALSE(contains(r.output, "missing")) << r.output;
+  std::istringstream now(read_file(out / "history.csv"));
+  std::vector<std::string> rows;
+  while (std::getline(now, line)) rows.push_back(line);
+  ASSERT_EQ(rows.size(), 52u);  // header, steps 0 to 50
+  EXPECT_TRUE(rows[0].ends_with(",t_correction,t_interface,t_io,t_other,t_step"));
+  EXPECT_TRUE(rows[41].ends_with(",,,,")) << rows[41];  // step 40, from the older runner
+  EXPECT_EQ(std::count(rows[42].begin(), rows[42].end(), ','), 17);
+  EXPECT_FALSE(rows[42].ends_with(",")) << rows[42];
 }
 
 TEST(RunDirectory, QuietPrintsNothing) {
