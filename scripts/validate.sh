@@ -7,7 +7,7 @@
 #   scripts/validate.sh                      # build if needed, queue and run every case, report
 #   scripts/validate.sh --cases A,B          # only cases A and B (each in its own queue), then report
 #   scripts/validate.sh --cases A --fresh    # start A over: its earlier jobs move to WORK/previous/
-#   scripts/validate.sh --report             # only regenerate docs/validation.md from the runs there are
+#   scripts/validate.sh --report             # only regenerate docs/validation.md (all cases) from the runs there are
 #   scripts/validate.sh --list               # the case names
 #
 # Queues live under WORK = MLPGR_VALIDATE_DIR (default BUILD/validate): WORK/queue for the whole
@@ -28,7 +28,8 @@ work=${MLPGR_VALIDATE_DIR:-$build/validate}
 manifests=${MLPGR_VALIDATE_CASES:-$root/cases}
 jobs=${MLPGR_VALIDATE_JOBS:-2}
 out=${MLPGR_VALIDATE_OUT:-$root/docs/validation.md}
-all_cases=(square-droplet capillary-wave bubble-hysing-tc1 rayleigh-taylor-linear rayleigh-taylor
+# In queue order: the main case first, then the rest of validation.md.
+all_cases=(bubble-hysing-tc1 square-droplet capillary-wave rayleigh-taylor-linear rayleigh-taylor
            two-layer-hydrostatic)
 
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; }

@@ -25,6 +25,7 @@ import sys
 POSTPROC = "mlpgr-postproc"
 SCRATCH = "."  # CSV files written for the report (WORK/report)
 PARTIAL = "\u2020"  # marks a value measured on a run that did not reach its end
+FIGURES = set()  # the figure folders written by this report
 
 
 class Job:
@@ -202,6 +203,7 @@ def missing_line(case, what):
 def figure_dir(out_dir, job):
     d = os.path.join(out_dir, "validation", job.name)
     os.makedirs(d, exist_ok=True)
+    FIGURES.add(job.name)
     return d
 
 
@@ -236,6 +238,12 @@ class Section:
 
     def accept(self, item, ok, note=""):
         self.items.append((item, verdict(ok) + (f" ({note})" if note else "")))
+
+    def footnote(self, text):
+        """The note on partial values, when the section's tables have any."""
+        if any(PARTIAL in line for line in self.lines):
+            self.lines += ["", f"{PARTIAL} {text}"]
+        self.lines.append("")
 
 
 # --- bubble-hysing-tc1 --------------------------------------------------------------------------
@@ -322,7 +330,7 @@ def bubble(jobs, sec, reference_dir):
     whole = len(runs) >= 3 and all(j.complete for j in runs)
     sec.accept("the three resolutions converge", converging and whole,
                "" if whole else f"{sum(j.complete for j in runs)} of {len(runs)} runs reached t = 3")
-    sec.lines += ["", f"{PARTIAL} measured on a run that stopped before t = 3 (see below); such values never pass.", ""]
+    sec.footnote("measured on a run that did not reach t = 3 (see below); such values never pass.")
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:
@@ -457,8 +465,8 @@ def droplet(jobs, sec):
         sec.accept(f"80 per edge: {title} {acc}", ok, note)
         sec.lines.append(f"| {title} | {ref_text} | " + " | ".join(cells) +
                          f" | {err_text} | {orders} | {acc} | {verdict(ok)} |")
-    sec.lines += ["", f"{PARTIAL} measured at the last snapshot of a run that stopped before t = 300 (see below); "
-                  "such values never pass.", ""]
+    sec.footnote("measured at the last snapshot of a run that did not reach t = 300 (see below); "
+                 "such values never pass.")
     sec.lines += run_table([(j, f"{x} per edge") for j, x in zip(runs, labels)], "resolution") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:
@@ -546,9 +554,10 @@ def capillary(jobs, sec):
             meas[key] = capillary_measure(j, cache)
         except (RuntimeError, OSError, ValueError, KeyError) as e:
             meas[key] = {"error": str(e)}
-    nus = sorted({k[0] for k in per_lambda})
-    conds = sorted({k[1] for k in per_lambda})
-    ns = sorted({k[2] for k in per_lambda})
+    # validation.md's variants, whether run or not, and any others there are.
+    nus = sorted({k[0] for k in per_lambda} | {0.001, 0.01, 0.05, 0.075})
+    conds = sorted({k[1] for k in per_lambda} | {"high-viscosity", "low-viscosity"})
+    ns = sorted({k[2] for k in per_lambda} | {16, 32, 64, 128})
 
     def err(nu, cond, n):
         m = meas.get((nu, cond, n))
@@ -566,6 +575,12 @@ def capillary(jobs, sec):
         j = per_lambda.get((nu, cond, n))
         return j is not None and j.complete
 
+    def why(*keys):
+        """Why an acceptance item cannot pass on these runs ("" when they are all there and complete)."""
+        if any(k not in per_lambda for k in keys):
+            return "not run: " + ", ".join(f"{k[1]} at {k[2]} per wavelength" for k in keys if k not in per_lambda)
+        return "" if all(complete(*k) for k in keys) else "runs not complete"
+
     sec.lines += ["| nu | jump condition | " + " | ".join(f"{n} per wavelength" for n in ns) +
                   " | observed order 16 -> 64 | acceptance | pass |", "|" + " --- |" * (5 + len(ns))]
     for nu in nus:
@@ -579,15 +594,15 @@ def capillary(jobs, sec):
                 ok_l2 = complete(nu, cond, 64) and e64 is not None and e64 <= 0.02
                 ok_p = whole and p is not None and p >= 1.5
                 sec.accept(f"nu = {nu:g}, 64 per wavelength: relative L2 <= 0.02", ok_l2,
-                           "" if complete(nu, cond, 64) else "run not complete")
+                           why((nu, cond, 64)))
                 sec.accept(f"nu = {nu:g}: observed order 16 -> 64 >= 1.5", ok_p,
-                           "" if whole else "runs not complete")
+                           why((nu, cond, 16), (nu, cond, 64)))
                 ok_text = verdict(ok_l2 and ok_p)
             else:
                 acc, ok_text = "", ""
             sec.lines.append(f"| {nu:g} | {cond} | " + " | ".join(cell(nu, cond, n) for n in ns) +
                              f" | {p_text} | {acc} | {ok_text} |")
-    sec.lines += ["", f"{PARTIAL} the run did not reach omega0 t = 25; the error covers only the times it reached.", ""]
+    sec.footnote("the run did not reach omega0 t = 25; the error covers only the times it reached.")
     # High- against low-viscosity jump condition (seed Fig. 9).
     sec.lines += ["High- against low-viscosity jump condition: ratio of their relative L2 errors (acceptance at 64 "
                   "per wavelength: at most 0.5 for nu = 0.05 and 0.075).", "",
@@ -603,7 +618,8 @@ def capillary(jobs, sec):
             hv, lv = err(nu, "high-viscosity", 64), err(nu, "low-viscosity", 64)
             both = complete(nu, "high-viscosity", 64) and complete(nu, "low-viscosity", 64)
             ok = both and hv is not None and lv is not None and hv <= 0.5 * lv
-            sec.accept(f"nu = {nu:g}, 64 per wavelength: HV error <= LV error / 2", ok, "" if both else "runs not complete")
+            sec.accept(f"nu = {nu:g}, 64 per wavelength: HV error <= LV error / 2", ok,
+                       why((nu, "high-viscosity", 64), (nu, "low-viscosity", 64)))
             ok_text = verdict(ok)
         else:
             ok_text = ""
@@ -771,7 +787,7 @@ def wall_lines(work):
 
 
 def prune_figures(out_path, keep):
-    """Drops the figure folders of jobs no longer reported (only folders holding nothing but PNGs)."""
+    """Drops the figure folders of runs not reported (only folders holding nothing but PNGs)."""
     root = os.path.join(os.path.dirname(out_path), "validation")
     if not os.path.isdir(root):
         return
@@ -826,7 +842,7 @@ def main():
         lines += sec.lines
     with open(a.out, "w") as f:
         f.write("\n".join(lines))
-    prune_figures(a.out, {j.name for j in jobs})
+    prune_figures(a.out, FIGURES)
 
 
 if __name__ == "__main__":
