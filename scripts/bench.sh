@@ -155,7 +155,7 @@ bench_mlpgr() {
   "$python" "$root/scripts/bench_case.py" mlpgr "$dir" --postproc "$build/bin/mlpgr-postproc" \
     --time-file "$dir.time" --resolution "$res" --threads "$th" --others-cores "$(others_cores "$rb0" "$rt0" "$dir.time")" \
     --out "$dir.json"
-  echo "    exit $rc: $("$python" -c 'import json,sys; r=json.load(open(sys.argv[1])); print(r["state"], "at t =", r["time"], "after", r["steps"], "steps,", r["wall_s"], "s")' "$dir.json")"
+  echo "    exit $rc: $("$python" -c 'import json,sys; r=json.load(open(sys.argv[1])); print(r["state"], "at t =", round(r["time"], 4), "after", r["steps"], "steps,", None if r["wall_s"] is None else round(r["wall_s"], 1), "s")' "$dir.json")"
   results+=("$dir.json")
 }
 
@@ -182,7 +182,7 @@ bench_foam() {
   own_cpu=$(awk -v a="$own_cpu" -v b="$(cpu_of "$dir/log.time")" 'BEGIN { print a + b }')
   "$python" "$root/scripts/bench_case.py" interfoam "$dir" --time-file "$dir/log.time" --resolution "$res" \
     --cores "$cores" --exit-code "$rc" --others-cores "$others" --out "$dir.json"
-  echo "    exit $rc: $("$python" -c 'import json,sys; r=json.load(open(sys.argv[1])); print(r["state"], "at t =", r["time"], "after", r["steps"], "steps,", r["wall_s"], "s")' "$dir.json")"
+  echo "    exit $rc: $("$python" -c 'import json,sys; r=json.load(open(sys.argv[1])); print(r["state"], "at t =", round(r["time"], 4), "after", r["steps"], "steps,", None if r["wall_s"] is None else round(r["wall_s"], 1), "s")' "$dir.json")"
   results+=("$dir.json")
 }
 
