@@ -686,7 +686,7 @@ def hydrostatic(jobs, sec):
         except RuntimeError:
             worst = float("nan")
         ok = j.state == "done" and j.steps >= 1000 and speed < 1e-6 and worst < 0.005
-        sec.accept(f"density ratio {fmt(ratio)}", ok)
+        sec.accept(f"density ratio {fmt(ratio)}", ok, "" if j.steps >= 1000 else f"{j.steps} of 1000 steps, {j.state}")
         sec.lines.append(f"| {fmt(ratio)} | {j.state} | {j.steps} | {fmt(speed, 3)} | {fmt(worst, 3)} | {j.wall:.0f} | "
                          f"{verdict(ok)} |")
     sec.lines.append("")
