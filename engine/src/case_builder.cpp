@@ -194,6 +194,118 @@ Vec2 fill_velocity(const FillEntry& entry, const Vec2& x) {
   return u;
 }
 
+namespace {
+
+/// A fluid particle of the initial state before it is added: position, fluid and fill entry.
+struct FluidPoint {
+  Vec2 x;
+  int fluid = 0;
+  int entry = 0;
+};
+
+/// The fill entry that gives x its fluid when entry k's region is left out: the last entry after k
+/// containing x, else the last one before k.
+int entry_without(const CaseSpec& spec, const Vec2& x, int k) {
+  for (int e = static_cast<int>(spec.fill.size()) - 1; e > k; --e) {
+    if (contains(spec.fill[e].region, x)) return e;
+  }
+  for (int e = k - 1; e >= 0; --e) {
+    if (contains(spec.fill[e].region, x)) return e;
+  }
+  return -1;
+}
+
+/// The fluid whose particles carry the interface between fluids a and b: the denser, the lower index
+/// on a tie (interface.hpp).
+int layer_fluid(const CaseSpec& spec, int a, int b) {
+  const double ra = spec.fluids[a].density, rb = spec.fluids[b].density;
+  if (ra != rb) return ra > rb ? a : b;
+  return std::min(a, b);
+}
+
+/// A particle at x on the boundary of entry k (or on its inside/outside): its fluid and entry.
+FluidPoint classify(const CaseSpec& spec, const Vec2& x, int k, int side) {
+  const int later = entry_without(spec, x, k);
+  if (later > k) return {x, spec.fill[later].fluid, later};
+  const int inside = spec.fill[k].fluid;
+  if (side < 0) return {x, inside, k};
+  if (later < 0) {
+    throw InputError("case: conforming layout: the point " + format_point(x) + " next to fill entry " +
+                     std::to_string(k) + " lies in no other fill region");
+  }
+  if (side > 0) return {x, spec.fill[later].fluid, later};
+  const int outside = spec.fill[later].fluid;
+  const int f = layer_fluid(spec, inside, outside);
+  return {x, f, f == inside ? k : later};
+}
+
+/// Rows of a sine_layer entry resolved by a vertical shift; see build_particles in case.hpp.
+void conform_sine(const CaseSpec& spec, const std::array<Axis, 2>& axes, int k, const SineLayerRegion& s,
+                  std::vector<FluidPoint>& points) {
+  const Axis& ay = axes[1];
+  if (ay.periodic) throw InputError("case: conforming layout: a sine_layer needs walls at the bottom and top");
+  const double dx = spec.spacing;
+  int row = ay.fluid_first();
+  for (int j = ay.fluid_first(); j <= ay.fluid_last(); ++j) {
+    if (std::abs(ay.coordinate(j) - s.mean) < std::abs(ay.coordinate(row) - s.mean)) row = j;
+  }
+  const double y0 = ay.coordinate(row);
+  const double lift = std::abs(s.mean - y0) + std::abs(s.amplitude);
+  const double room = 0.75 * std::min(y0 - ay.coordinate(ay.fluid_first()), ay.coordinate(ay.fluid_last()) - y0);
+  const double w = std::min(room, std::max(4.0 * lift, 4.0 * dx));
+  if (!(w >= 2.0 * lift) || !(w > dx)) {
+    throw InputError("case: conforming layout: the sine_layer of fill entry " + std::to_string(k) +
+                     " (mean " + std::to_string(s.mean) + ", amplitude " + std::to_string(s.amplitude) +
+                     ") is too close to the bottom or top wall to be resolved");
+  }
+  const double wave = 2.0 * std::numbers::pi / s.wavelength;
+  for (FluidPoint& p : points) {
+    const double d = p.x.y() - y0;
+    if (std::abs(d) >= w) continue;
+    const double tau = 1.0 - std::abs(d) / w;
+    const Vec2 x(p.x.x(), p.x.y() + (s.mean - y0 + s.amplitude * std::sin(wave * p.x.x() + s.phase)) * tau);
+    const bool on_row = std::abs(d) < 1e-6 * dx;
+    const int side = on_row ? 0 : ((d < 0.0) == s.below ? -1 : 1);
+    p = classify(spec, x, k, side);
+  }
+}
+
+/// Rings about a circle entry; see build_particles in case.hpp.
+void conform_circle(const CaseSpec& spec, const std::array<Axis, 2>& axes, int k, const CircleRegion& c,
+                    std::vector<FluidPoint>& points) {
+  const double dx = spec.spacing;
+  constexpr int rings = 3;
+  const double band = (rings + 0.5) * dx;
+  if (c.radius < band + dx) {
+    throw InputError("case: conforming layout: the circle of fill entry " + std::to_string(k) +
+                     " needs a radius of at least " + std::to_string(band + dx) + " (4.5 spacings)");
+  }
+  // The band must stay inside the fluid region on walled axes (fluid points are >= dx from a wall).
+  for (int a = 0; a < 2; ++a) {
+    if (axes[a].periodic) continue;
+    const double lo = axes[a].min + 0.5 * dx, hi = axes[a].min + axes[a].length - 0.5 * dx;
+    if (c.center[a] - c.radius - band < lo || c.center[a] + c.radius + band > hi) {
+      throw InputError("case: conforming layout: the circle of fill entry " + std::to_string(k) +
+                       " comes within 4 spacings of a wall");
+    }
+  }
+  std::erase_if(points, [&](const FluidPoint& p) {
+    return std::abs(spec.domain.delta(c.center, p.x).norm() - c.radius) < band;
+  });
+  for (int ring = -rings; ring <= rings; ++ring) {
+    const double r = c.radius + ring * dx;
+    const int n = std::max(1, static_cast<int>(std::lround(2.0 * std::numbers::pi * r / dx)));
+    const double offset = (ring & 1) != 0 ? 0.5 : 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double theta = 2.0 * std::numbers::pi * (i + offset) / n;
+      const Vec2 x = spec.domain.wrap(c.center + r * Vec2(std::cos(theta), std::sin(theta)));
+      points.push_back(classify(spec, x, k, ring < 0 ? -1 : (ring > 0 ? 1 : 0)));
+    }
+  }
+}
+
+}  // namespace
+
 std::vector<Vec2> fluid_lattice(const CaseSpec& spec) {
   const auto axes = make_axes(spec);
   std::vector<Vec2> points;
@@ -217,6 +329,8 @@ ParticleSet build_particles(const CaseSpec& spec, int dummy_layers) {
   // Fluid points; their phases are kept in a grid for the wall fallback below.
   std::vector<std::uint8_t> fluid_phase;
   fluid_phase.reserve(static_cast<std::size_t>(ax.fluid_count()) * ay.fluid_count());
+  std::vector<FluidPoint> fluid;
+  fluid.reserve(fluid_phase.capacity());
   for (int j = ay.fluid_first(); j <= ay.fluid_last(); ++j) {
     for (int i = ax.fluid_first(); i <= ax.fluid_last(); ++i) {
       const Vec2 x(ax.coordinate(i), ay.coordinate(j));
@@ -226,9 +340,21 @@ ParticleSet build_particles(const CaseSpec& spec, int dummy_layers) {
                          " lies in no fill region; the fill must cover the domain");
       }
       const auto phase = static_cast<std::uint8_t>(spec.fill[k].fluid);
-      particles.add(x, fill_velocity(spec.fill[k], x), phase, Kind::fluid);
+      fluid.push_back({x, spec.fill[k].fluid, k});
       fluid_phase.push_back(phase);
     }
+  }
+  if (spec.layout == ParticleLayout::conforming) {
+    for (int k = 1; k < static_cast<int>(spec.fill.size()); ++k) {
+      if (const auto* sine = std::get_if<SineLayerRegion>(&spec.fill[k].region)) {
+        conform_sine(spec, axes, k, *sine, fluid);
+      } else if (const auto* circle = std::get_if<CircleRegion>(&spec.fill[k].region)) {
+        conform_circle(spec, axes, k, *circle, fluid);
+      }
+    }
+  }
+  for (const FluidPoint& p : fluid) {
+    particles.add(p.x, fill_velocity(spec.fill[p.entry], p.x), static_cast<std::uint8_t>(p.fluid), Kind::fluid);
   }
 
   // Wall points, then dummy points, on the extended lattice.

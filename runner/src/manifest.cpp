@@ -1080,6 +1080,8 @@ CaseSpec to_case_spec(const json& doc) {
     spec.fill.push_back(std::move(entry));
   }
   spec.spacing = doc.at("particles").at("spacing").get<double>();
+  spec.layout = doc.at("particles").at("layout").get<std::string>() == "conforming" ? ParticleLayout::conforming
+                                                                                    : ParticleLayout::lattice;
   const json& m = doc.at("method");
   spec.method.jump_condition = m.at("jump_condition").get<std::string>() == "low-viscosity"
                                    ? JumpCondition::low_viscosity

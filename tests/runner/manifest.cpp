@@ -824,7 +824,8 @@ TEST(ManifestCases, PaperCaseParametersAsInValidationMd) {
   EXPECT_EQ(mlpgr::lattice_intervals(rt.spec), (std::array<int, 2>{60, 120}));
   EXPECT_NEAR(rt.spec.fluids[0].viscosity / rt.spec.fluids[0].density, 1.0 / 420.0, 1e-15);
   const auto cap = mlpgr::runner::expand_sweep(dir / "capillary-wave.json");
-  EXPECT_EQ(cap.size(), 4u * 3u * 2u);  // 4 viscosities x 3 resolutions x 2 jump conditions
+  EXPECT_EQ(cap.size(), 4u * 4u * 2u);  // 4 viscosities x 16/32/64/128 per wavelength x 2 jump conditions
+  for (const auto& job : cap) EXPECT_EQ(job.resolved.spec.layout, mlpgr::ParticleLayout::conforming);
   const auto droplet = mlpgr::runner::expand_sweep(dir / "square-droplet.json");
   ASSERT_EQ(droplet.size(), 3u);
   EXPECT_EQ(mlpgr::lattice_intervals(droplet[0].resolved.spec)[0], 40);

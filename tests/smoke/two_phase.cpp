@@ -184,16 +184,19 @@ TEST(RayleighTaylor, CoarseRunsToTimeOneWithConvergingTips) {
   EXPECT_LT(std::abs(tips[0][1] - tips[1][1]), 0.05);
 }
 
-// The jump conditions matter: the capillary wave at nu = 0.05 (validation.md's HV/LV comparison,
-// seed Fig. 9) at 32 points per wavelength to omega_0 t = 10, once with the high-viscosity
-// condition (Eq. 14 and the normal viscous stress jump) and once with the low-viscosity one. If the
-// interface rows were plain continuity the two would coincide; they must differ by more than 5 %
-// of a0 somewhere, and the high-viscosity run must be the closer to Prosperetti's solution.
-// (Both errors are still large at this resolution: measured relative L2 0.312 and 0.344.)
+// The jump conditions matter: a capillary wave with a viscosity jump (both fluids nu = 0.05, the
+// upper one ten times lighter, so mu 5 below and 0.5 above; Prosperetti's solution holds for equal
+// kinematic viscosities and any densities) at 32 points per wavelength to t = 1.64 (omega_0 t = 13.5
+// with omega_0 = sqrt(sigma k^3 / (rho_l + rho_k)) = 8.22), once with the high-viscosity condition
+// (Eq. 14 and the normal viscous stress jump) and once with the low-viscosity one. If the interface rows were plain
+// continuity the two would coincide; they must differ by more than 5 % of a0 somewhere, the
+// high-viscosity run must be within 2 % (relative L2) of Prosperetti and at most half the
+// low-viscosity run's error. Measured: HV 0.0068, LV 0.0378, max |a_HV - a_LV| = 8.4 % of a0.
+// (With equal densities, hence no viscosity jump, the two conditions differ by 0.3 % of a0.)
 TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
   TempDir tmp("hv-lv");
   const std::string pp = q(bin("mlpgr-postproc"));
-  run_ok(pp + " reference capillary-wave --density-l 100 --density-k 100 --kinematic-viscosity 0.05 "
+  run_ok(pp + " reference capillary-wave --density-l 100 --density-k 10 --kinematic-viscosity 0.05 "
               "--surface-tension 30 --wavelength 1 --amplitude 0.01 --t-end 1.64 --dt 0.01 --out " +
          q(tmp / "ref.csv"));
   double l2[2] = {};
@@ -203,8 +206,8 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
     std::ostringstream cmd;
     cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("capillary-wave")) << " --out " << q(tmp / jc)
         << " --quiet --threads 2 --set particles.spacing=0.03125 --set fluids.lower.kinematic_viscosity=0.05"
-        << " --set fluids.upper.kinematic_viscosity=0.05 --set method.jump_condition=" << jc
-        << " --set time.end=1.64 --set output.snapshot_interval=0.02";
+        << " --set fluids.upper.kinematic_viscosity=0.05 --set fluids.upper.density=10"
+        << " --set method.jump_condition=" << jc << " --set time.end=1.64 --set output.snapshot_interval=0.02";
     run_ok(cmd.str());
     run_ok(pp + " amplitude " + q(tmp / jc) + " --x 0.25 --out " + q(tmp / (jc + ".csv")));
     const Csv c = parse_csv(run_ok(pp + " compare " + q(tmp / (jc + ".csv")) + " --reference " + q(tmp / "ref.csv") +
@@ -218,11 +221,12 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
   ASSERT_EQ(amp[0].size(), amp[1].size());
   double diff = 0.0;
   for (std::size_t i = 0; i < amp[0].size(); ++i) diff = std::max(diff, std::abs(amp[0][i] - amp[1][i]));
-  std::printf("capillary wave nu = 0.05, 32 per wavelength, omega_0 t <= 10: relative L2 HV %.4f, LV %.4f; "
-              "max |a_HV - a_LV| / a0 = %.4f\n",
+  std::printf("capillary wave, density ratio 10, nu = 0.05, 32 per wavelength, t <= 1.64: relative L2 HV %.4f, "
+              "LV %.4f; max |a_HV - a_LV| / a0 = %.4f\n",
               l2[0], l2[1], diff / 0.01);
   EXPECT_GT(diff, 0.05 * 0.01);
-  EXPECT_LT(l2[0], l2[1]);
+  EXPECT_LT(l2[0], 0.02);
+  EXPECT_LT(l2[0], 0.5 * l2[1]);
 }
 
 // A resumed two-phase run equals an uninterrupted one (the interface flags, wall phases and the

@@ -333,4 +333,93 @@ TEST(CaseBuilderLattice, FluidLatticeMatchesTheBuiltFluidParticles) {
   for (std::size_t k = 0; k < points.size(); ++k) EXPECT_EQ(points[k], p.position[k]);
 }
 
+// Conforming layout (case.hpp): the boundary of a circle or sine_layer entry is a row of particles.
+double min_fluid_gap(const mlpgr::ParticleSet& p, const mlpgr::Domain& domain) {
+  double best = 1e300;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind[i] != Kind::fluid) continue;
+    for (std::size_t j = i + 1; j < p.size(); ++j) {
+      if (p.kind[j] != Kind::fluid) continue;
+      best = std::min(best, domain.delta(p.position[i], p.position[j]).norm());
+    }
+  }
+  return best;
+}
+
+TEST(CaseBuilderConforming, CircleBoundaryIsARingOfTheDenserFluid) {
+  const double dx = 1.0 / 32.0, radius = 0.25;
+  const Vec2 centre(0.5, 0.5);
+  CaseSpec spec = box_case(Vec2(1.0, 1.0), dx, BoundaryType::no_slip, BoundaryType::no_slip);
+  // Fluid 1 (density 2) outside, fluid 0 (density 1) in the circle: the ring belongs to fluid 1.
+  spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {0, mlpgr::CircleRegion{centre, radius}, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::conforming;
+  const auto p = mlpgr::build_particles(spec, 3);
+  int on_circle = 0;
+  std::size_t inside = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind[i] != Kind::fluid) continue;
+    const double r = (p.position[i] - centre).norm();
+    if (std::abs(r - radius) < kExact) {
+      ++on_circle;
+      EXPECT_EQ(p.phase[i], 1) << "boundary particle at r = " << r;
+    } else {
+      EXPECT_EQ(p.phase[i], r < radius ? 0 : 1) << "at r = " << r;
+    }
+    if (p.phase[i] == 0) ++inside;
+  }
+  // round(2 pi R / dx) = round(50.27) points on the circle.
+  EXPECT_EQ(on_circle, 50);
+  // The inner fluid has one particle per dx^2 of the disc less the boundary's half ring:
+  // pi R^2 / dx^2 - pi R / dx = 201.1 - 25.1 = 176, within the lattice's count error on the
+  // inner disc of radius 4.5 dx (a few points) and well under one ring (>= 31 points).
+  EXPECT_NEAR(static_cast<double>(inside), std::numbers::pi * (radius * radius / (dx * dx) - radius / dx), 10.0);
+  // Where the rings meet the lattice, no two particles closer than half a spacing.
+  EXPECT_GT(min_fluid_gap(p, spec.domain), 0.45 * dx);
+}
+
+TEST(CaseBuilderConforming, SineBoundaryIsARowOnTheCurve) {
+  const double dx = 1.0 / 32.0, amplitude = 0.01;
+  CaseSpec spec = box_case(Vec2(1.0, 1.0), dx, BoundaryType::periodic, BoundaryType::slip);
+  spec.fluids = {{"lower", 1.0, 0.1}, {"upper", 1.0, 0.1}};  // a tie: the lower index carries the row
+  mlpgr::SineLayerRegion sine;
+  sine.below = false;
+  sine.mean = 0.5;
+  sine.amplitude = amplitude;
+  sine.wavelength = 1.0;
+  spec.fill = {{0, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {1, sine, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::conforming;
+  const auto p = mlpgr::build_particles(spec, 3);
+  int on_curve = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind[i] != Kind::fluid) continue;
+    const Vec2& x = p.position[i];
+    const double curve = 0.5 + amplitude * std::sin(2.0 * std::numbers::pi * x.x());
+    if (std::abs(x.y() - curve) < 1e-12) {
+      ++on_curve;
+      EXPECT_EQ(p.phase[i], 0);
+    } else {
+      EXPECT_EQ(p.phase[i], x.y() > curve ? 1 : 0) << "at " << x.transpose();
+    }
+  }
+  EXPECT_EQ(on_curve, 32);  // one per column
+  // Same particle count as the lattice, columns intact, rows squeezed by at most A / w.
+  CaseSpec plain = spec;
+  plain.layout = mlpgr::ParticleLayout::lattice;
+  EXPECT_EQ(mlpgr::build_particles(plain, 3).size(), p.size());
+  EXPECT_GT(min_fluid_gap(p, spec.domain), 0.85 * dx);
+}
+
+TEST(CaseBuilderConforming, BandsThatReachAWallAreInputErrors) {
+  const double dx = 1.0 / 32.0;
+  CaseSpec spec = box_case(Vec2(1.0, 1.0), dx, BoundaryType::no_slip, BoundaryType::no_slip);
+  spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {0, mlpgr::CircleRegion{Vec2(0.5, 0.2), 0.15}, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::conforming;
+  EXPECT_THROW(mlpgr::build_particles(spec, 3), mlpgr::InputError);
+  spec.fill[1].region = mlpgr::CircleRegion{Vec2(0.5, 0.5), 0.1};  // radius < 4.5 dx
+  EXPECT_THROW(mlpgr::build_particles(spec, 3), mlpgr::InputError);
+}
+
 }  // namespace

@@ -118,6 +118,16 @@ struct TimeOptions {
   double capillary_factor = 1.0;  ///< dt <= capillary_factor sqrt(rho_mean dx^3 / (2 pi sigma))
 };
 
+/// How build_particles places the fluid particles (`particles.layout`).
+/// * lattice: the square lattice of spacing dx; a curved interface becomes a staircase up to dx deep.
+/// * conforming: the lattice, with the particles near each circle and sine_layer fill boundary
+///   rearranged so that one row of particles lies exactly on the boundary (build_particles).
+///   The interface conditions are imposed at the centres of the interface layer, so a staircase is
+///   a geometric error of up to dx in the interface and, through the curve fit, of O(1/dx) in its
+///   curvature: on the capillary wave at 32 particles per wavelength (amplitude 0.32 dx) the
+///   lattice start gave an amplitude three times Prosperetti's, the conforming one follows it.
+enum class ParticleLayout { lattice, conforming };
+
 struct CaseSpec {
   std::string name;
   Domain domain;  ///< box and periodic flags (consistent with boundaries)
@@ -127,6 +137,7 @@ struct CaseSpec {
   double surface_tension = 0.0;  ///< sigma
   std::vector<FillEntry> fill;
   double spacing = 0.0;  ///< initial lattice spacing dx
+  ParticleLayout layout = ParticleLayout::lattice;
   MethodOptions method;
   TimeOptions time;
 };
@@ -156,6 +167,18 @@ inline constexpr double lattice_tolerance = 1e-3;
 ///   particles outside, on the same lattice; wall and dummy particles take the phase of the fill
 ///   at the nearest point of the box (or, if no entry contains that point, of the nearest fluid
 ///   lattice point) and zero velocity.
+/// * with ParticleLayout::conforming, the fluid particles near the boundary of every circle and
+///   sine_layer fill entry (after the first entry) are placed to resolve it:
+///   - sine_layer: the lattice row nearest to the mean level and the rows within a band about it
+///     are shifted vertically by (mean - row + amplitude sin(...)) tau(y), tau falling linearly from
+///     1 on that row to 0 at the band's edges (at most 3/4 of the way to the domain's top and bottom
+///     fluid rows, and at least 4 times the amplitude wide), so that row lies on the curve;
+///   - circle: the lattice points within 3.5 dx of the circle are replaced by 7 rings of radius
+///     R + k dx, k = -3..3, each with round(2 pi r / dx) equally spaced points (alternate rings
+///     offset by half a spacing);
+///   the particles on the boundary (the row, the k = 0 ring) belong to the interface-layer fluid of
+///   the two that meet there (the denser; on a tie the lower index), the others to the fluid of
+///   their side. Throws InputError when a band would leave the fluid region or overlap another.
 /// Order: fluid points, then wall points, then dummy points, each row by row (y outer, x inner);
 /// the lattice coordinates are min + L i / N (walled) and min + L (2 i + 1) / (2 N) (periodic),
 /// so walls lie exactly on the box sides.
