@@ -83,7 +83,7 @@ int interface_layer_phase(const std::vector<Fluid>& fluids) {
 }
 
 InterfaceGeometry interface_geometry(const ParticleSet& particles, const Domain& domain,
-                                     const NeighbourList& neighbours, double fit_radius) {
+                                     const NeighbourList& neighbours, double fit_radius, double smoothing_radius) {
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   InterfaceGeometry g;
   g.normal.assign(n, Vec2::Zero());
@@ -108,12 +108,16 @@ InterfaceGeometry interface_geometry(const ParticleSet& particles, const Domain&
     for (std::int64_t k = 0; k < m; ++k) {
       const std::int32_t i = members[k];
       const Vec2& xi = particles.position[i];
-      // Side of phase 1: weighted offsets to phase-1 fluid neighbours minus those to phase 0.
+      // Side of phase 1: weighted offsets to phase-1 fluid neighbours minus those to phase 0
+      // (interface particles left out).
       Vec2 side = Vec2::Zero();
       double reach = 0.0;
       for (std::int32_t j : neighbours.of(i)) reach = std::max(reach, domain.delta(xi, particles.position[j]).norm());
       for (std::int32_t j : neighbours.of(i)) {
-        if (particles.kind[j] != Kind::fluid) continue;
+        // Other interface particles lie along the interface and, on a curved one, on its concave
+        // side: they only bias the direction (on a ring of the conforming layout with a 1.5 dx
+        // list they flipped it at 3 of 63 particles).
+        if (particles.kind[j] != Kind::fluid || particles.is_interface(j)) continue;
         const Vec2 d = domain.delta(xi, particles.position[j]);
         const double w = quartic_weight(d.norm() / (1.0001 * reach));
         side += (particles.phase[j] == 1 ? w : -w) * d;
@@ -133,6 +137,33 @@ InterfaceGeometry interface_geometry(const ParticleSet& particles, const Domain&
     }
   }
   g.failed_fits = failed;
+  if (smoothing_radius > 0.0) {
+    // kappa_i <- sum_j w_ij kappa_j / sum_j w_ij over the fitted interface particles within the
+    // smoothing radius (i included, quartic weight): the fits of neighbouring particles share most
+    // of their points, so their errors from the particles' scatter about the curve are correlated
+    // only in part, and the average removes much of it.
+    const NeighbourList& around = smoothing_radius == fit_radius ? near : find_neighbours(points, domain, smoothing_radius);
+    std::vector<double> smoothed(m, 0.0);
+#pragma omp parallel for schedule(static)
+    for (std::int64_t k = 0; k < m; ++k) {
+      const std::int32_t i = members[k];
+      if (!g.fitted[i]) continue;
+      double sum_w = 1.0, sum = g.kappa[i];
+      for (std::int32_t q : around.of(k)) {
+        const std::int32_t j = members[q];
+        if (j == i || !g.fitted[j]) continue;
+        const double r = domain.delta(points[k], points[q]).norm();
+        if (r >= smoothing_radius) continue;
+        const double w = quartic_weight(r / smoothing_radius);
+        sum_w += w;
+        sum += w * g.kappa[j];
+      }
+      smoothed[k] = sum / sum_w;
+    }
+    for (std::int64_t k = 0; k < m; ++k) {
+      if (g.fitted[members[k]]) g.kappa[members[k]] = smoothed[k];
+    }
+  }
   return g;
 }
 

@@ -219,7 +219,8 @@ const StepReport& Simulation::step(double max_dt) {
     }
     identify_interface(cur, domain, nb, spec_.fluids, dx, spec_.method.interface_radius * dx,
                        spec_.method.interface_threshold, interface_layer_phase(spec_.fluids));
-    geometry = interface_geometry(cur, domain, nb, spec_.method.curvature_radius * dx);
+    geometry = interface_geometry(cur, domain, nb, spec_.method.curvature_radius * dx,
+                                  spec_.method.curvature_smoothing * dx);
   }
   rep.timings.interface = wall_clock() - t0;
 

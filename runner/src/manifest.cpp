@@ -1106,6 +1106,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.interface_radius = m.at("interface_radius").get<double>();
   spec.method.interface_threshold = m.at("interface_threshold").get<double>();
   spec.method.curvature_radius = m.at("curvature_radius").get<double>();
+  spec.method.curvature_smoothing = m.at("curvature_smoothing").get<double>();
   const json& t = doc.at("time");
   spec.time.end = t.at("end").get<double>();
   spec.time.cfl = t.at("cfl").get<double>();

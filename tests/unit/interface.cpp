@@ -3,7 +3,9 @@
 // caught, and the snapped layer on the fill boundary.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "mlpgr/interface.hpp"
@@ -112,4 +114,64 @@ TEST(InterfaceSnap, LayerMovesOntoTheSineBoundary) {
   EXPECT_GE(layer, 32);
   EXPECT_GE(on_curve, layer / 2);
   EXPECT_LT(worst_after, 0.75 * worst_before);
+}
+
+// Curvature smoothing (interface_geometry's smoothing radius): on a circle whose layer particles
+// are scattered radially by +-0.1 dx (a fixed pattern), the fitted curvature's rms error falls;
+// on the exact circle of the conforming layout the constant curvature is kept.
+TEST(InterfaceGeometry, SmoothingReducesTheScatterErrorAndKeepsAConstantCurvature) {
+  const double dx = 1.0 / 40.0, radius = 0.25;
+  mlpgr::CaseSpec c;
+  c.domain.min = Vec2(0, 0);
+  c.domain.max = Vec2(1, 1);
+  c.spacing = dx;
+  // As in the bubble case: phase 0 the gas inside (kappa > 0 around it), the liquid's layer outside.
+  c.fluids = {{"gas", 1.0, 0.01}, {"liquid", 10.0, 0.1}};
+  mlpgr::FillEntry all;
+  all.fluid = 1;
+  all.region = mlpgr::BoxRegion{Vec2(0, 0), Vec2(1, 1)};
+  mlpgr::FillEntry bubble;
+  bubble.fluid = 0;
+  bubble.region = mlpgr::CircleRegion{Vec2(0.5, 0.5), radius};
+  c.fill = {all, bubble};
+  c.layout = mlpgr::ParticleLayout::conforming;
+  mlpgr::ParticleSet p = mlpgr::build_particles(c, 3);
+  const double rc = 1.5 * dx;
+  auto nb = mlpgr::find_neighbours(p.position, c.domain, rc);
+  mlpgr::identify_interface(p, c.domain, nb, c.fluids, dx, rc, 0.05, 1);
+  const auto rms_error = [&](const mlpgr::InterfaceGeometry& g, double& spread) {
+    double sum = 0.0, lo = 1e300, hi = -1e300;
+    int n = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      if (!p.is_interface(i)) continue;
+      EXPECT_TRUE(g.fitted[i]);
+      sum += (g.kappa[i] - 1.0 / radius) * (g.kappa[i] - 1.0 / radius);
+      lo = std::min(lo, g.kappa[i]);
+      hi = std::max(hi, g.kappa[i]);
+      ++n;
+    }
+    spread = hi - lo;
+    return std::sqrt(sum / n);
+  };
+  double spread = 0.0;
+  const auto exact = mlpgr::interface_geometry(p, c.domain, nb, 3.5 * dx);
+  const auto exact_smoothed = mlpgr::interface_geometry(p, c.domain, nb, 3.5 * dx, 3.5 * dx);
+  const double e0 = rms_error(exact, spread);
+  EXPECT_LT(spread, 1e-9);
+  EXPECT_NEAR(rms_error(exact_smoothed, spread), e0, 1e-9);
+  EXPECT_LT(spread, 1e-9);
+  // Scatter the layer radially: +-0.1 dx in a pattern of period 7 along the ring.
+  int k = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (!p.is_interface(i)) continue;
+    const Vec2 d = p.position[i] - Vec2(0.5, 0.5);
+    const double offset = 0.1 * dx * std::sin(2.0 * std::numbers::pi * 3.0 * (k++) / 7.0);
+    p.position[i] += offset * d.normalized();
+  }
+  nb = mlpgr::find_neighbours(p.position, c.domain, rc);
+  const double rough = rms_error(mlpgr::interface_geometry(p, c.domain, nb, 3.5 * dx), spread);
+  const double smooth = rms_error(mlpgr::interface_geometry(p, c.domain, nb, 3.5 * dx, 3.5 * dx), spread);
+  std::printf("curvature rms error, scattered circle: fit %.4f, smoothed %.4f (kappa = 4)\n", rough, smooth);
+  EXPECT_GT(rough, 0.1);
+  EXPECT_LT(smooth, 0.5 * rough);
 }

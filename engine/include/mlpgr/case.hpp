@@ -106,6 +106,7 @@ struct MethodOptions {
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
   double interface_threshold = 0.05;  ///< normalised absolute density gradient threshold beta
   double curvature_radius = 3.5;      ///< curvature fit radius / dx (method-notes §7)
+  double curvature_smoothing = 0.0;   ///< radius / dx of the curvature average (interface.hpp); 0: off
 };
 
 struct TimeOptions {

@@ -29,7 +29,8 @@
 /// phase-1 neighbours) and kappa > 0 when the interface curves around phase 0, so that
 /// p_0 - p_1 = sigma kappa for a static drop of phase 0 (method-notes §5.1). Where the fit fails
 /// (fewer than 3 interface particles, a blob-shaped neighbourhood) the normal is the direction of
-/// the weighted sum of offsets to the phase-1 neighbours minus those to phase 0, and kappa = 0.
+/// the weighted sum of offsets to the phase-1 neighbours minus those to phase 0 (other interface
+/// particles left out: they lie along the interface), and kappa = 0.
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -60,8 +61,11 @@ struct InterfaceGeometry {
 };
 
 /// Normal and curvature at every interface particle. `neighbours` (radius >= 1.5 dx) orients the
-/// normals; `fit_radius` is the absolute curve-fit radius (method.curvature_radius * dx).
+/// normals; `fit_radius` is the absolute curve-fit radius (method.curvature_radius * dx). With
+/// smoothing_radius > 0 (method.curvature_smoothing * dx) each fitted curvature is then replaced by
+/// the quartic-weighted mean of the fitted curvatures of the interface particles within that radius.
 InterfaceGeometry interface_geometry(const ParticleSet& particles, const Domain& domain,
-                                     const NeighbourList& neighbours, double fit_radius);
+                                     const NeighbourList& neighbours, double fit_radius,
+                                     double smoothing_radius = 0.0);
 
 }  // namespace mlpgr
