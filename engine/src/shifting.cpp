@@ -46,7 +46,7 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
       Vec2 dr = -diffusion * grad_c;
       // In the interface band only along the interface: no component towards the other phase.
       const double t2 = towards_other.squaredNorm();
-      if (t2 > 0.0) dr -= (dr.dot(towards_other) / t2) * towards_other;
+      if (t2 > 0.0 && dr.dot(towards_other) > 0.0) dr -= (dr.dot(towards_other) / t2) * towards_other;
       const double len = dr.norm();
       if (len > cap) dr *= cap / len;
       shift[i] = dr;

@@ -7,11 +7,13 @@
 /// carried along by a first-order Taylor correction u_i += dr_i . grad u_i (quadratic WLS gradient).
 /// Off by default (method-notes §10). The concentration counts every particle (both fluids, walls
 /// and dummies), so an interface does not look like a free surface; interface particles are not
-/// shifted, and in the interface band (an other-phase particle within 2 dx) the shift loses its
-/// component towards the other phase, so particles move along the interface, never across it
-/// (method-notes §10, "restricted to interior particles, with the interface-normal component
-/// removed inside the interface band"). The velocity correction uses the particle's own phase and
-/// the interface particles.
+/// shifted, and in the interface band (an other-phase particle within 2 dx) a shift towards the
+/// other phase loses that component, so particles move along the interface or away from it, never
+/// towards it (method-notes §10 proposes removing the interface-normal component both ways; that
+/// left the gas particles that the bubble's internal circulation packs against the top and the
+/// bottom of the interface to close in on the layer: 0.55 dx at t = 0.56, and the bubble blew up at
+/// t = 0.63; moving them away keeps it running past t = 1). The velocity correction uses the
+/// particle's own phase and the interface particles.
 #include "mlpgr/neighbours.hpp"
 #include "mlpgr/particles.hpp"
 
