@@ -24,7 +24,8 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
     std::vector<std::int32_t> used;
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
-      if (particles.kind[i] != Kind::fluid || particles.is_interface(i)) continue;
+      if (particles.kind[i] != Kind::fluid) continue;
+      const bool on_interface = particles.is_interface(i);
       Vec2 grad_c = Vec2::Zero(), towards_other = Vec2::Zero();
       offsets.clear();
       used.clear();
@@ -46,7 +47,14 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
       Vec2 dr = -diffusion * grad_c;
       // In the interface band only along the interface: no component towards the other phase.
       const double t2 = towards_other.squaredNorm();
-      if (t2 > 0.0 && dr.dot(towards_other) > 0.0) dr -= (dr.dot(towards_other) / t2) * towards_other;
+      if (on_interface) {
+        // Interface particles only along the interface (the tangent across the other phase's
+        // direction), so the interface keeps its place and its particles do not bunch up.
+        if (!(t2 > 0.0)) continue;
+        dr -= (dr.dot(towards_other) / t2) * towards_other;
+      } else if (t2 > 0.0 && dr.dot(towards_other) > 0.0) {
+        dr -= (dr.dot(towards_other) / t2) * towards_other;
+      }
       const double len = dr.norm();
       if (len > cap) dr *= cap / len;
       shift[i] = dr;

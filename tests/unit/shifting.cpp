@@ -1,8 +1,10 @@
 // Phase-aware particle shifting (engine/include/mlpgr/shifting.hpp): a particle pressed against the
 // interface is moved away from it, one with room towards the interface is not moved towards it,
-// and interface particles stay put.
+// and interface particles move along the interface only.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "mlpgr/interface.hpp"
@@ -62,9 +64,14 @@ TEST(PhaseAwareShifting, MovesAwayFromTheInterfaceNeverTowardsIt) {
               pressed.x() / dx, pressed.y() / dx, loose.x() / dx, loose.y() / dx);
   EXPECT_LT(pressed.y(), -1e-3 * dx);  // away from the layer above it
   EXPECT_LE(loose.y(), 1e-12);         // the gap above it is towards the interface: not closed
+  // Interface particles move along the layer only (here x), by the concentration's tangential
+  // gradient: the layer particles beside the pressed one are pushed apart.
+  double along = 0.0;
   for (std::size_t i = 0; i < l.p.size(); ++i) {
-    if (before.is_interface(i)) {
-      EXPECT_EQ(l.p.position[i], before.position[i]);
-    }
+    if (!before.is_interface(i)) continue;
+    const Vec2 d = l.domain.delta(before.position[i], l.p.position[i]);
+    EXPECT_LE(std::abs(d.y()), 0.2 * std::abs(d.x()) + 1e-12) << "interface particle " << i;
+    along = std::max(along, std::abs(d.x()));
   }
+  EXPECT_GT(along, 1e-3 * dx);
 }

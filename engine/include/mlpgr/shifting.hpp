@@ -6,8 +6,12 @@
 /// with W the normalised quartic spline of radius 2 dx, |dr_i| capped at 0.2 dx, and the velocity
 /// carried along by a first-order Taylor correction u_i += dr_i . grad u_i (quadratic WLS gradient).
 /// Off by default (method-notes §10). The concentration counts every particle (both fluids, walls
-/// and dummies), so an interface does not look like a free surface; interface particles are not
-/// shifted, and in the interface band (an other-phase particle within 2 dx) a shift towards the
+/// and dummies), so an interface does not look like a free surface; interface particles are only
+/// shifted along the interface (across the sum of the unit vectors to their other-phase neighbours),
+/// so that the interface stays where it is while its particles do not bunch up where the flow
+/// converges along it (the rear of the rising bubble: pairs of layer particles 0.06 dx apart at
+/// t = 1.4 when they were not shifted, and the run failed at t = 1.84 instead of 2.4), and in the
+/// interface band (an other-phase particle within 2 dx) a shift towards the
 /// other phase loses that component, so particles move along the interface or away from it, never
 /// towards it (method-notes §10 proposes removing the interface-normal component both ways; that
 /// left the gas particles that the bubble's internal circulation packs against the top and the
