@@ -239,6 +239,15 @@ FluidPoint classify(const CaseSpec& spec, const Vec2& x, int k, int side) {
   return {x, f, f == inside ? k : later};
 }
 
+/// True when x (inside the box) lies on one of its sides, within the builder's slack.
+bool on_box_boundary(const BoxRegion& b, const Vec2& x) {
+  for (int a = 0; a < 2; ++a) {
+    const double tol = kSlack * std::max({std::abs(b.min[a]), std::abs(b.max[a]), b.max[a] - b.min[a]});
+    if (std::abs(x[a] - b.min[a]) <= tol || std::abs(x[a] - b.max[a]) <= tol) return true;
+  }
+  return false;
+}
+
 /// Rows of a sine_layer entry resolved by a vertical shift; see build_particles in case.hpp.
 void conform_sine(const CaseSpec& spec, const std::array<Axis, 2>& axes, int k, const SineLayerRegion& s,
                   std::vector<FluidPoint>& points) {
@@ -346,7 +355,13 @@ ParticleSet build_particles(const CaseSpec& spec, int dummy_layers) {
   }
   if (spec.layout == ParticleLayout::conforming) {
     for (int k = 1; k < static_cast<int>(spec.fill.size()); ++k) {
-      if (const auto* sine = std::get_if<SineLayerRegion>(&spec.fill[k].region)) {
+      if (const auto* box = std::get_if<BoxRegion>(&spec.fill[k].region)) {
+        // Lattice points on a box's sides are already on the boundary: they go to the layer fluid.
+        for (FluidPoint& p : fluid) {
+          if (p.entry != k || !on_box_boundary(*box, p.x)) continue;
+          p = classify(spec, p.x, k, 0);
+        }
+      } else if (const auto* sine = std::get_if<SineLayerRegion>(&spec.fill[k].region)) {
         conform_sine(spec, axes, k, *sine, fluid);
       } else if (const auto* circle = std::get_if<CircleRegion>(&spec.fill[k].region)) {
         conform_circle(spec, axes, k, *circle, fluid);

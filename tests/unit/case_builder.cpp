@@ -411,6 +411,25 @@ TEST(CaseBuilderConforming, SineBoundaryIsARowOnTheCurve) {
   EXPECT_GT(min_fluid_gap(p, spec.domain), 0.85 * dx);
 }
 
+TEST(CaseBuilderConforming, BoxSidesGoToTheDenserFluid) {
+  // The square droplet's layout at 20 per edge: droplet [1,3]^2 (fluid 0, lighter) in [0,4]^2.
+  const double dx = 0.2;
+  CaseSpec spec = box_case(Vec2(4.0, 4.0), dx, BoundaryType::no_slip, BoundaryType::no_slip);
+  spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(4.0, 4.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {0, mlpgr::BoxRegion{Vec2(1.0, 1.0), Vec2(3.0, 3.0)}, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::conforming;
+  const auto p = mlpgr::build_particles(spec, 3);
+  std::size_t droplet = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind[i] != Kind::fluid) continue;
+    const Vec2& x = p.position[i];
+    const bool strictly_inside = x.x() > 1.0 + 1e-9 && x.x() < 3.0 - 1e-9 && x.y() > 1.0 + 1e-9 && x.y() < 3.0 - 1e-9;
+    EXPECT_EQ(p.phase[i], strictly_inside ? 0 : 1) << "at " << x.transpose();
+    if (p.phase[i] == 0) ++droplet;
+  }
+  EXPECT_EQ(droplet, 9u * 9u);  // the lattice keeps 11 x 11 points on [1,3]^2, the sides go outside
+}
+
 TEST(CaseBuilderConforming, BandsThatReachAWallAreInputErrors) {
   const double dx = 1.0 / 32.0;
   CaseSpec spec = box_case(Vec2(1.0, 1.0), dx, BoundaryType::no_slip, BoundaryType::no_slip);

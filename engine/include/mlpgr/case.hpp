@@ -177,7 +177,8 @@ inline constexpr double lattice_tolerance = 1e-3;
 ///   - circle: the lattice points within 3.5 dx of the circle are replaced by 7 rings of radius
 ///     R + k dx, k = -3..3, each with round(2 pi r / dx) equally spaced points (alternate rings
 ///     offset by half a spacing);
-///   the particles on the boundary (the row, the k = 0 ring) belong to the interface-layer fluid of
+///   - box: the lattice points on its sides stay where they are;
+///   the particles on the boundary (the row, the k = 0 ring, a box's sides) belong to the interface-layer fluid of
 ///   the two that meet there (the denser; on a tie the lower index), the others to the fluid of
 ///   their side. Throws InputError when a band would leave the fluid region or overlap another.
 /// Order: fluid points, then wall points, then dummy points, each row by row (y outer, x inner);
