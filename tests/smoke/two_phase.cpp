@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -265,5 +266,93 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
     for (std::size_t r = 0; r < a.rows.size(); ++r) {
       ASSERT_EQ(a.rows[r][ca], b.rows[r][cb]) << name << " differs at row " << r;
     }
+  }
+}
+
+// Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes
+// to the Laplace circle, R = 2 / sqrt(pi). The interface layer's mean distance from the droplet's
+// centroid within 0.5 % of R (measured -0.03 %), the plateau pressure jump along y = 2 within 6 %
+// of sigma / R (measured -3.6 %; the acceptance, 2 %, is at 80 per edge), and the max speed of the
+// last snapshot below 2e-3 (measured 6e-4).
+TEST(SquareDroplet, RelaxesToTheLaplaceCircleAt40PerEdge) {
+  TempDir tmp("droplet");
+  const std::string pp = q(bin("mlpgr-postproc"));
+  run_ok(q(bin("mlpgr-runner")) + " run " + q(case_file("square-droplet")) + " --out " + q(tmp / "run") +
+         " --quiet --threads 2 --set particles.spacing=0.1 --set output.snapshot_interval=50");
+  const double radius = 2.0 / std::sqrt(std::numbers::pi), jump = 1.0 / radius;
+  // Interface layer radius about the droplet's centroid at t = 300.
+  const Csv m = parse_csv(run_ok(pp + " metrics " + q(tmp / "run") + " --fluid droplet"));
+  ASSERT_FALSE(m.rows.empty());
+  const auto& last = m.rows.back();
+  EXPECT_NEAR(last[m.col("time")], 300.0, 1e-9);
+  const double cx = last[m.col("centroid_x")], cy = last[m.col("centroid_y")];
+  const Csv itf = parse_csv(run_ok(pp + " interface " + q(tmp / "run") + " --time 300"));
+  double sum = 0.0;
+  for (const auto& r : itf.rows) sum += std::hypot(r[itf.col("x")] - cx, r[itf.col("y")] - cy);
+  const double mean_radius = sum / static_cast<double>(itf.rows.size());
+  // Plateaus of the pressure along y = 2 from the centre outwards, 1.5 dx clear of x = 2 + R.
+  const Csv prof = parse_csv(run_ok(pp + " profile " + q(tmp / "run") + " --time 300 --from 2,2 --to 4,2 --samples 201"));
+  double in = 0.0, out = 0.0;
+  int n_in = 0, n_out = 0;
+  for (const auto& r : prof.rows) {
+    const double x = r[prof.col("x")];
+    if (x < 2.0 + radius - 0.15) {
+      in += r[prof.col("value")];
+      ++n_in;
+    } else if (x > 2.0 + radius + 0.15) {
+      out += r[prof.col("value")];
+      ++n_out;
+    }
+  }
+  ASSERT_GT(n_in, 0);
+  ASSERT_GT(n_out, 0);
+  const double measured_jump = in / n_in - out / n_out;
+  std::printf("square droplet, 40 per edge, t = 300: layer radius %.5f (R = %.5f, %+.2f %%), jump %.4f (%.4f, %+.2f %%), "
+              "max speed %.2e\n",
+              mean_radius, radius, 100.0 * (mean_radius / radius - 1.0), measured_jump, jump,
+              100.0 * (measured_jump / jump - 1.0), last[m.col("max_speed")]);
+  EXPECT_NEAR(mean_radius, radius, 0.005 * radius);
+  EXPECT_NEAR(measured_jump, jump, 0.06 * jump);
+  EXPECT_LT(last[m.col("max_speed")], 2e-3);
+}
+
+// Rising bubble (Hysing et al. 2009, test case 1; validation.md) at dx = 1/40 to t = 1, past the
+// benchmark's velocity maximum (t = 0.92): the gas centroid at t = 0.5 and 1 within 2 % of Hysing's
+// (measured +1.18 % and +1.02 %); the run must not fail. Hysing's curve is read from
+// ../shared/reference (the benchmark's data, not the product's).
+TEST(RisingBubble, CentroidFollowsHysingToT1AtDx1Over40) {
+  const fs::path ref_file = fs::path(MLPGR_SOURCE_DIR) / ".." / "shared" / "reference" / "hysing_c1g3l4.txt";
+  if (!fs::exists(ref_file)) GTEST_SKIP() << "no " << ref_file;
+  std::vector<double> rt, ry;
+  {
+    std::ifstream f(ref_file);
+    double t, zero, circ, yc, v;
+    while (f >> t >> zero >> circ >> yc >> v) {
+      rt.push_back(t);
+      ry.push_back(yc);
+    }
+  }
+  ASSERT_GT(rt.size(), 100u);
+  const auto hysing = [&](double t) {
+    std::size_t k = 1;
+    while (k + 1 < rt.size() && rt[k] < t) ++k;
+    const double s = (t - rt[k - 1]) / (rt[k] - rt[k - 1]);
+    return ry[k - 1] + s * (ry[k] - ry[k - 1]);
+  };
+  TempDir tmp("bubble");
+  const std::string pp = q(bin("mlpgr-postproc"));
+  run_ok(q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) + " --out " + q(tmp / "run") +
+         " --quiet --threads 2 --set time.end=1.0 --set output.snapshot_interval=0.05");
+  const Csv m = parse_csv(run_ok(pp + " metrics " + q(tmp / "run") + " --fluid gas"));
+  ASSERT_FALSE(m.rows.empty());
+  EXPECT_NEAR(m.rows.back()[m.col("time")], 1.0, 1e-9);
+  for (const double t : {0.5, 1.0}) {
+    std::size_t best = 0;
+    for (std::size_t k = 0; k < m.rows.size(); ++k) {
+      if (std::abs(m.rows[k][m.col("time")] - t) < std::abs(m.rows[best][m.col("time")] - t)) best = k;
+    }
+    const double tk = m.rows[best][m.col("time")], y = m.rows[best][m.col("centroid_y")], ref = hysing(tk);
+    std::printf("bubble dx = 1/40: centroid y(%.4f) = %.4f, Hysing %.4f (%+.2f %%)\n", tk, y, ref, 100.0 * (y / ref - 1.0));
+    EXPECT_NEAR(y, ref, 0.02 * ref);
   }
 }
