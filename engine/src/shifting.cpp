@@ -26,7 +26,7 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
     for (std::int64_t i = 0; i < n; ++i) {
       if (particles.kind[i] != Kind::fluid) continue;
       const bool on_interface = particles.is_interface(i);
-      Vec2 grad_c = Vec2::Zero(), towards_other = Vec2::Zero();
+      Vec2 grad_c = Vec2::Zero(), towards_other = Vec2::Zero(), towards_wall = Vec2::Zero();
       offsets.clear();
       used.clear();
       for (std::int32_t j : neighbours.of(i)) {
@@ -35,6 +35,7 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
         if (r >= h || r == 0.0) continue;
         const bool other = particles.kind[j] == Kind::fluid && particles.phase[j] != particles.phase[i];
         if (other) towards_other += d / r;
+        if (particles.kind[j] != Kind::fluid) towards_wall += d / r;
         const double q = r / h;
         const double dw_dq = -12.0 * q * (1.0 - q) * (1.0 - q);  // w = (1-q)^3 (1+3q)
         grad_c += volume * norm * dw_dq / h * (-d / r);            // grad_i W(|x_i - x_j|)
@@ -54,6 +55,20 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
         dr -= (dr.dot(towards_other) / t2) * towards_other;
       } else if (t2 > 0.0 && dr.dot(towards_other) > 0.0) {
         dr -= (dr.dot(towards_other) / t2) * towards_other;
+      }
+      // Walls: an interface particle never moves towards one (at the contact line the interface
+      // tangent points into the wall: the Rayleigh-Taylor layer particles at the side walls went
+      // through them at t = 0.74), another particle not to within dx / 2 of a wall or dummy
+      // particle (forbidding every move towards a wall emptied the layer of liquid along the
+      // bubble's slip side walls, and that run blew up there at t = 1.15).
+      const double w2 = towards_wall.squaredNorm();
+      if (w2 > 0.0 && dr.dot(towards_wall) > 0.0) {
+        bool clear = !on_interface;
+        for (std::int32_t j : neighbours.of(i)) {
+          if (particles.kind[j] == Kind::fluid) continue;
+          clear = clear && (domain.delta(particles.position[j], particles.position[i]) + dr).norm() >= 0.5 * dx;
+        }
+        if (!clear) dr -= (dr.dot(towards_wall) / w2) * towards_wall;
       }
       const double len = dr.norm();
       if (len > cap) dr *= cap / len;
