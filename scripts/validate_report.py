@@ -196,8 +196,6 @@ def run_table(jobs, label):
     return lines
 
 
-def missing_line(case, what):
-    return [f"No run of `{case}` found ({what}); `scripts/validate.sh --cases {case}` runs it.", ""]
 
 
 def figure_dir(out_dir, job):
@@ -239,6 +237,11 @@ class Section:
     def accept(self, item, ok, note=""):
         self.items.append((item, verdict(ok) + (f" ({note})" if note else "")))
 
+    def not_run(self, what, item):
+        """No run of this case: say how to run it, and fail its acceptance item."""
+        self.lines += [f"No run of `{self.case}` found ({what}); `scripts/validate.sh --cases {self.case}` runs it.", ""]
+        self.accept(item, False, "not run")
+
     def footnote(self, text):
         """The note on partial values, when the section's tables have any."""
         if any(PARTIAL in line for line in self.lines):
@@ -275,8 +278,7 @@ def bubble(jobs, sec, reference_dir):
                   "successive resolutions shrink). Observed orders are from the errors against the reference.", ""]
     runs = latest(jobs, "bubble-hysing-tc1", lambda c: -c["particles"]["spacing"], lambda c: 3.0)
     if not runs:
-        sec.lines += missing_line("bubble-hysing-tc1", "dx = 1/40, 1/60, 1/80")
-        sec.accept("dx = 1/80: all four quantities", False, "not run")
+        sec.not_run("dx = 1/40, 1/60, 1/80", "dx = 1/80: all four quantities")
         return
     labels = [f"1/{round(1 / j.spacing)}" for j in runs]
     meas = []
@@ -406,8 +408,7 @@ def droplet(jobs, sec):
                   "located within one dx of x = 2 + R, mean radius within 1 %, max speed below 1e-3 at t = 300.", ""]
     runs = latest(jobs, "square-droplet", lambda c: -c["particles"]["spacing"], lambda c: 300.0)
     if not runs:
-        sec.lines += missing_line("square-droplet", "40, 60, 80 per edge")
-        sec.accept("80 per edge: jump, location, radius, max speed", False, "not run")
+        sec.not_run("40, 60, 80 per edge", "80 per edge: jump, location, radius, max speed")
         return
     width = lambda j: j.case["domain"]["max"][0] - j.case["domain"]["min"][0]  # noqa: E731
     labels = [f"{round(width(j) / j.spacing)}" for j in runs]
@@ -540,8 +541,7 @@ def capillary(jobs, sec):
                   lambda c: (nu_of(c), c["method"]["jump_condition"], -c["particles"]["spacing"]),
                   lambda c: 25 / capillary_setup(c)[2])
     if not runs:
-        sec.lines += missing_line("capillary-wave", "4 viscosities x 4 resolutions x 2 jump conditions")
-        sec.accept("64 per wavelength: relative L2, order, HV/LV", False, "not run")
+        sec.not_run("4 viscosities x 4 resolutions x 2 jump conditions", "64 per wavelength: relative L2, order, HV/LV")
         return
     cache, meas = {}, {}
     per_lambda = {}
@@ -666,8 +666,8 @@ def hydrostatic(jobs, sec):
     runs = latest(jobs, "two-layer-hydrostatic",
                   lambda c: c["fluids"]["heavy"]["density"] / c["fluids"]["light"]["density"])
     if not runs:
-        sec.lines = sec.lines[:-2] + missing_line("two-layer-hydrostatic", "density ratios 1.8 and 10")
-        sec.accept("both density ratios", False, "not run")
+        sec.lines = sec.lines[:-2]  # no table
+        sec.not_run("density ratios 1.8 and 10", "both density ratios")
         return
     for j in runs:
         case = j.case
@@ -699,8 +699,7 @@ def rt_linear(jobs, sec):
                   "`growth`) over 0.2 <= t <= 1.2. Acceptance: n within 5 % of the viscous linear rate 1.14463.", ""]
     runs = latest(jobs, "rayleigh-taylor-linear", lambda c: -c["particles"]["spacing"], lambda c: 1.2)
     if not runs:
-        sec.lines += missing_line("rayleigh-taylor-linear", "dx = 1/80")
-        sec.accept("growth rate within 5 %", False, "not run")
+        sec.not_run("dx = 1/80", "growth rate within 5 %")
         return
     j = runs[-1]
     if not j.complete:
@@ -725,8 +724,7 @@ def rt(jobs, sec):
                   "by less than 0.05 between the two resolutions.", ""]
     runs = latest(jobs, "rayleigh-taylor", lambda c: -c["particles"]["spacing"], lambda c: 5.0)
     if not runs:
-        sec.lines += missing_line("rayleigh-taylor", "60 x 120 and 120 x 240")
-        sec.accept("both resolutions to t = 5, tips within 0.05", False, "not run")
+        sec.not_run("60 x 120 and 120 x 240", "both resolutions to t = 5, tips within 0.05")
         return
     sec.lines += ["| particles | state | reached t | last max speed | wall time (s) | spike / bubble at t = 1 | t = 3 | t = 5 |",
                   "| --- | --- | --- | --- | --- | --- | --- | --- |"]
