@@ -18,12 +18,17 @@ namespace {
 // region parameters (e.g. 0.1 * 30) and never moves a point that is a fraction of dx away.
 constexpr double kSlack = 1e-12;
 
+/// The slack of a box's sides on axis a.
+double box_slack(const BoxRegion& b, int a) {
+  return kSlack * std::max({std::abs(b.min[a]), std::abs(b.max[a]), b.max[a] - b.min[a]});
+}
+
 struct Inside {
   const Vec2& x;
 
   bool operator()(const BoxRegion& b) const {
     for (int a = 0; a < 2; ++a) {
-      const double tol = kSlack * std::max({std::abs(b.min[a]), std::abs(b.max[a]), b.max[a] - b.min[a]});
+      const double tol = box_slack(b, a);
       if (x[a] < b.min[a] - tol || x[a] > b.max[a] + tol) return false;
     }
     return true;
@@ -242,7 +247,7 @@ FluidPoint classify(const CaseSpec& spec, const Vec2& x, int k, int side) {
 /// True when x (inside the box) lies on one of its sides, within the builder's slack.
 bool on_box_boundary(const BoxRegion& b, const Vec2& x) {
   for (int a = 0; a < 2; ++a) {
-    const double tol = kSlack * std::max({std::abs(b.min[a]), std::abs(b.max[a]), b.max[a] - b.min[a]});
+    const double tol = box_slack(b, a);
     if (std::abs(x[a] - b.min[a]) <= tol || std::abs(x[a] - b.max[a]) <= tol) return true;
   }
   return false;
