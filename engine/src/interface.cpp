@@ -142,7 +142,10 @@ InterfaceGeometry interface_geometry(const ParticleSet& particles, const Domain&
     // smoothing radius (i included, quartic weight): the fits of neighbouring particles share most
     // of their points, so their errors from the particles' scatter about the curve are correlated
     // only in part, and the average removes much of it.
-    const NeighbourList& around = smoothing_radius == fit_radius ? near : find_neighbours(points, domain, smoothing_radius);
+    // The fit's list serves when the radii agree (a conditional with a temporary would copy it).
+    NeighbourList wider;
+    if (smoothing_radius != fit_radius) wider = find_neighbours(points, domain, smoothing_radius);
+    const NeighbourList& around = smoothing_radius == fit_radius ? near : wider;
     std::vector<double> smoothed(m, 0.0);
 #pragma omp parallel for schedule(static)
     for (std::int64_t k = 0; k < m; ++k) {

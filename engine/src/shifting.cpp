@@ -46,7 +46,8 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
       }
       const double diffusion = coefficient * dx * particles.velocity[i].norm() * dt;
       Vec2 dr = -diffusion * grad_c;
-      // In the interface band only along the interface: no component towards the other phase.
+      // In the interface band: interface particles along the interface only, the others never
+      // towards the other phase.
       const double t2 = towards_other.squaredNorm();
       if (on_interface) {
         // Interface particles only along the interface (the tangent across the other phase's
