@@ -8,6 +8,10 @@
 #include <sstream>
 #include <utility>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include <Eigen/SparseCore>
 #include <Eigen/SparseLU>
 
@@ -438,9 +442,18 @@ const StepReport& Simulation::step(double max_dt) {
   std::int64_t fallback_rows = 0;
   std::int64_t failed_id = -1;
   std::string failed_what;
+  // Thread-seconds spent in the MLS shape functions and least-squares stencils of the rows, and
+  // the threads that shared the loop: their ratio is the MLS share of the assembly's wall time
+  // (the loop is balanced by its dynamic schedule).
+  double mls_seconds = 0.0;
+  int assembly_threads = 1;
 
-#pragma omp parallel reduction(+ : fallback_rows)
+#pragma omp parallel reduction(+ : fallback_rows, mls_seconds)
   {
+#ifdef _OPENMP
+#pragma omp single
+    assembly_threads = omp_get_num_threads();
+#endif
     MlpgrScratch scratch;
     std::vector<double> lhs, centre, phi;
     std::vector<Vec2> flux, offsets, grad;
@@ -489,7 +502,9 @@ const StepReport& Simulation::step(double max_dt) {
           scratch.nodes.push_back(j);
         }
         phi.resize(offsets.size());
+        const double t_mls = wall_clock();
         const MlsReport mr = mls_shape(offsets, rs, linear_mls, phi);
+        mls_seconds += wall_clock() - t_mls;
         if (mr.basis == MlsBasis::none) {
           fail(P.id[i], "interface particle without neighbours");
           continue;
@@ -527,7 +542,9 @@ const StepReport& Simulation::step(double max_dt) {
         rhs[r] = -f_r - f_v + f_n;
         identity_centre = true;
       } else if (P.kind[i] == Kind::fluid) {
+        const double t_mls = wall_clock();
         const MlsBasis worst = mlpgr_row(P.position[i], P.position, domain, nodes, geo, scratch, lhs, centre, flux);
+        mls_seconds += wall_clock() - t_mls;
         if (worst != MlsBasis::quadratic) ++fallback_rows;
         double b = 0.0;
         for (std::size_t k = 0; k < m; ++k) b += flux[k].dot(u_star[nodes[k]]);
@@ -555,8 +572,10 @@ const StepReport& Simulation::step(double max_dt) {
           used.push_back(j);
         }
         grad.resize(offsets.size());
+        const double t_mls = wall_clock();
         bool ok = wls_quadratic(offsets, rs, grad, {});
         if (!ok) ok = sfdi_gradient(offsets, rs, grad);
+        mls_seconds += wall_clock() - t_mls;
         if (!ok) {
           // Last resort: the SFDI gradient over the whole neighbour list.
           offsets.clear();
@@ -602,7 +621,9 @@ const StepReport& Simulation::step(double max_dt) {
           }
           row.emplace_back(r, diag);
           rhs[r] = rho * spec_.gravity.dot(nrm);
+          const double t_centre = wall_clock();
           mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
+          mls_seconds += wall_clock() - t_centre;
         }
       }
       if (identity_centre) {
@@ -646,7 +667,8 @@ const StepReport& Simulation::step(double max_dt) {
     a.makeCompressed();
     c.makeCompressed();
   }
-  rep.timings.assembly = wall_clock() - t0;
+  rep.timings.mls = std::min(mls_seconds / assembly_threads, wall_clock() - t0);
+  rep.timings.assembly = wall_clock() - t0 - rep.timings.mls;
 
   // 6. Solve, warm-started from the last nodal pressures (a new interface slot starts from the
   //    particle's own-phase value).

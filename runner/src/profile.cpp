@@ -8,13 +8,15 @@ namespace mlpgr::runner {
 namespace {
 
 // Phase names as in the t_<name> columns of history.csv, with what each one covers.
-constexpr const char* phase_names[8] = {"neighbours", "interface",  "viscous", "assembly",
-                                        "solve",      "correction", "io",      "other"};
-constexpr const char* phase_meaning[8] = {
+constexpr int kPhases = 9;
+constexpr const char* phase_names[kPhases] = {"neighbours", "interface", "viscous", "mls",  "assembly",
+                                              "solve",      "correction", "io",     "other"};
+constexpr const char* phase_meaning[kPhases] = {
     "neighbour search",
     "interface identification, normals, curvature",
     "viscous term and interface velocity conditions",
-    "MLS stencils and pressure matrix assembly",
+    "MLS shape functions and stencils of the pressure rows",
+    "the rest of the pressure matrix assembly",
     "linear solve",
     "pressure gradient, velocity and position update",
     "snapshot and checkpoint writing",
@@ -32,9 +34,9 @@ std::string line(const char* name, double total, double per_step, double share, 
 
 void Profile::add_step(const HistoryRow& row) {
   ++steps_;
-  const double parts[8] = {row.t_neighbours, row.t_interface,  row.t_viscous, row.t_assembly,
-                           row.t_solve,      row.t_correction, row.t_io,      row.t_other};
-  for (int k = 0; k < 8; ++k) phase_[k] += parts[k];
+  const double parts[kPhases] = {row.t_neighbours, row.t_interface,  row.t_viscous, row.t_mls, row.t_assembly,
+                                 row.t_solve,      row.t_correction, row.t_io,      row.t_other};
+  for (int k = 0; k < kPhases; ++k) phase_[k] += parts[k];
   steps_s_ += row.t_step;
 }
 
@@ -47,7 +49,7 @@ std::vector<std::string> Profile::table(double session_wall_s) const {
   std::snprintf(head, sizeof head, "  %-11s %11s %12s %8s  %s", "phase", "total s", "s per step", "share",
                 "what");
   out.push_back(head);
-  for (int k = 0; k < 8; ++k) {
+  for (int k = 0; k < kPhases; ++k) {
     out.push_back(line(phase_names[k], phase_[k], phase_[k] / n, steps_s_ > 0.0 ? phase_[k] / steps_s_ : 0.0,
                        phase_meaning[k]));
   }

@@ -25,7 +25,7 @@ class Profile {
  private:
   long steps_ = 0;
   // In the order of the table: neighbours, interface, viscous, assembly, solve, correction, io, other.
-  double phase_[8] = {};
+  double phase_[9] = {};
   double steps_s_ = 0.0;
   double io_outside_steps_ = 0.0;
 };

@@ -320,6 +320,7 @@ HistoryRow Session::history_row(const StepReport* rep) const {
     row.t_neighbours = rep->timings.neighbours;
     row.t_viscous = rep->timings.viscous;
     row.t_assembly = rep->timings.assembly;
+    row.t_mls = rep->timings.mls;
     row.t_solve = rep->timings.solve;
     row.t_correction = rep->timings.correction;
     row.t_interface = rep->timings.interface;
@@ -458,7 +459,7 @@ int Session::loop() {
     if (at_end || by_steps || by_wall) write_checkpoint();
     row.t_io = seconds_since(io_start);
     row.t_step = seconds_since(t0);
-    row.t_other = row.t_step - (row.t_neighbours + row.t_interface + row.t_viscous + row.t_assembly +
+    row.t_other = row.t_step - (row.t_neighbours + row.t_interface + row.t_viscous + row.t_mls + row.t_assembly +
                                 row.t_solve + row.t_correction + row.t_io);
     row.wall_s = wall_total();
     history_->append(row);

@@ -199,7 +199,7 @@ const std::vector<std::string>& history_wall_clock_columns() {
   // Appended after the first six (interfaces.md allows new columns, not renamed ones).
   static const std::vector<std::string> names = {"wall_s",  "t_neighbours", "t_viscous",   "t_assembly",
                                                  "t_solve", "t_correction", "t_interface", "t_io",
-                                                 "t_other", "t_step"};
+                                                 "t_other", "t_step",       "t_mls"};
   return names;
 }
 
@@ -292,6 +292,7 @@ void History::append(const HistoryRow& row) {
   add(row.t_io);
   add(row.t_other);
   add(row.t_step);
+  add(row.t_mls);
   line += '\n';
   out_ << line;
   out_.flush();

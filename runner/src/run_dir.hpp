@@ -93,6 +93,7 @@ struct HistoryRow {
   double t_io = 0;         ///< writing this step's snapshot and checkpoint (step 0: the initial snapshot)
   double t_other = 0;      ///< t_step minus every part above: the rest of the engine step and the runner
   double t_step = 0;       ///< the whole step in the runner, from the engine call to the end of its I/O
+  double t_mls = 0;        ///< MLS shape functions and stencils of the pressure rows (not in t_assembly)
 };
 
 /// Names of the wall-clock columns of history.csv (the ones a bit-exact comparison leaves out).

@@ -91,7 +91,7 @@ TEST(RunDirectory, HoldsTheFilesSnapshotsCheckpointsAndStatusOfTheContract) {
   std::getline(history, header);
   EXPECT_EQ(header,
             "step,time,dt,max_speed,kinetic_energy,area_water,solver_iterations,solver_residual,wall_s,"
-            "t_neighbours,t_viscous,t_assembly,t_solve,t_correction,t_interface,t_io,t_other,t_step");
+            "t_neighbours,t_viscous,t_assembly,t_solve,t_correction,t_interface,t_io,t_other,t_step,t_mls");
   std::vector<double> times;
   std::vector<double> io;
   std::string row;
@@ -101,16 +101,19 @@ TEST(RunDirectory, HoldsTheFilesSnapshotsCheckpointsAndStatusOfTheContract) {
     std::stringstream ls(row);
     std::string cell;
     while (std::getline(ls, cell, ',')) cells.push_back(std::stod(cell));
-    ASSERT_EQ(cells.size(), 18u) << row;
+    ASSERT_EQ(cells.size(), 19u) << row;
     times.push_back(cells[1]);
-    // The parts t_neighbours ... t_io and t_other add up to t_step (docs/formats.md); every part is
-    // a measured duration, so none is negative (t_other by more than clock rounding).
+    // The parts t_neighbours ... t_io, t_other and t_mls add up to t_step (docs/formats.md); every
+    // part is a measured duration, so none is negative (t_other by more than clock rounding).
     double parts = 0.0;
-    for (std::size_t c = 9; c <= 16; ++c) {
+    for (std::size_t c : {9u, 10u, 11u, 12u, 13u, 14u, 15u, 16u, 18u}) {
       EXPECT_GE(cells[c], c == 16 ? -1e-9 : 0.0) << "column " << c << " of " << row;
       parts += cells[c];
     }
     EXPECT_NEAR(parts, cells[17], 1e-9) << row;
+    if (step > 0) {
+      EXPECT_GT(cells[18], 0.0) << "t_mls of " << row;  // every step builds MLPG_R rows
+    }
     io.push_back(cells[15]);
   }
   ASSERT_EQ(times.size(), 41u);
@@ -180,7 +183,7 @@ TEST(RunDirectory, AHistoryWithoutTheNewerTimingColumnsIsKeptOnResume) {
   std::istringstream in(read_file(out / "history.csv"));
   std::string line, old_text;
   while (std::getline(in, line)) {
-    for (int k = 0; k < 4; ++k) line.erase(line.rfind(','));
+    for (int k = 0; k < 5; ++k) line.erase(line.rfind(','));
     old_text += line + "\n";
   }
   write_file(out / "history.csv", old_text);
@@ -192,9 +195,9 @@ TEST(RunDirectory, AHistoryWithoutTheNewerTimingColumnsIsKeptOnResume) {
   std::vector<std::string> rows;
   while (std::getline(now, line)) rows.push_back(line);
   ASSERT_EQ(rows.size(), 52u);  // header, steps 0 to 50
-  EXPECT_TRUE(rows[0].ends_with(",t_correction,t_interface,t_io,t_other,t_step"));
-  EXPECT_TRUE(rows[41].ends_with(",,,,")) << rows[41];  // step 40, from the older runner
-  EXPECT_EQ(std::count(rows[42].begin(), rows[42].end(), ','), 17);
+  EXPECT_TRUE(rows[0].ends_with(",t_correction,t_interface,t_io,t_other,t_step,t_mls"));
+  EXPECT_TRUE(rows[41].ends_with(",,,,,")) << rows[41];  // step 40, from the older runner
+  EXPECT_EQ(std::count(rows[42].begin(), rows[42].end(), ','), 18);
   EXPECT_FALSE(rows[42].ends_with(",")) << rows[42];
 }
 

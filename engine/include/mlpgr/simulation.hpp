@@ -16,8 +16,11 @@
 namespace mlpgr {
 
 /// Wall-clock seconds spent in each part of the last step.
+/// Wall-clock seconds of the parts of one step. `mls` is the MLS shape functions and
+/// least-squares stencils of the pressure rows (the MLS share of the assembly loop); `assembly`
+/// the rest of building the pressure system.
 struct StepTimings {
-  double neighbours = 0, interface = 0, viscous = 0, assembly = 0, solve = 0, correction = 0, total = 0;
+  double neighbours = 0, interface = 0, viscous = 0, mls = 0, assembly = 0, solve = 0, correction = 0, total = 0;
 };
 
 struct StepReport {
