@@ -31,7 +31,6 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
-#include <cmath>
 #include <cstdint>
 #include <exception>
 #include <map>
@@ -40,32 +39,15 @@
 #include <utility>
 
 #include "mlpgr/simulation.hpp"
+#include "vortex_box.hpp"
 
 namespace {
 
 using mlpgr::CaseSpec;
 using mlpgr::Simulation;
-using mlpgr::Vec2;
 
-constexpr int kWarmupSteps = 3;
-
-CaseSpec vortex_box(std::int64_t target_fluid_particles) {
-  const auto side = static_cast<int>(std::llround(std::sqrt(static_cast<double>(target_fluid_particles))));
-  CaseSpec c;
-  c.name = "bench-vortex-box";
-  c.domain.min = Vec2(0, 0);
-  c.domain.max = Vec2(1, 1);
-  c.spacing = 1.0 / (side + 1);
-  c.gravity = Vec2(0, -9.81);
-  c.fluids.push_back({"fluid", 1.0, 1e-3});
-  mlpgr::FillEntry e;
-  e.fluid = 0;
-  e.region = mlpgr::BoxRegion{c.domain.min, c.domain.max};
-  e.taylor_green = mlpgr::TaylorGreenVelocity{1.0, 2.0, Vec2(0, 0)};  // k = pi
-  c.fill.push_back(e);
-  c.time.end = 1e9;
-  return c;
-}
+using bench::kWarmupSteps;
+using bench::vortex_box;
 
 mlpgr::LinearSolverKind solver_of(std::int64_t arg) {
   return arg == 0 ? mlpgr::LinearSolverKind::gmres_amg : mlpgr::LinearSolverKind::umfpack;

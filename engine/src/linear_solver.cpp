@@ -12,32 +12,53 @@ namespace mlpgr {
 
 namespace {
 
-/// Divides every row (and its right side) by the row's largest absolute coefficient, so that rows
-/// of phases with very different densities, and Neumann against MLPG_R rows, weigh alike
-/// (method-notes §4 "equilibrate the rows"; the public code divides by the diagonal).
-void equilibrate_rows(SparseMatrix& a, Eigen::VectorXd& b) {
-  for (Eigen::Index r = 0; r < a.outerSize(); ++r) {
-    double biggest = 0.0;
-    for (SparseMatrix::InnerIterator it(a, r); it; ++it) biggest = std::max(biggest, std::abs(it.value()));
-    if (biggest == 0.0) continue;
-    const double s = 1.0 / biggest;
-    for (SparseMatrix::InnerIterator it(a, r); it; ++it) it.valueRef() *= s;
-    b[r] *= s;
-  }
-}
-
 std::string scientific(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3e", v);
   return buf;
 }
 
-double relative_residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x) {
-  const double nb = b.norm();
-  const double nr = (a * x - b).norm();
-  return nb > 0.0 ? nr / nb : nr;
+/// Loops over rows go parallel above this many rows. Below it a fork and its barrier cost more than
+/// the loop saves (measured on the bench/step.cpp systems, docs/performance.md); the result does not
+/// depend on it.
+constexpr Eigen::Index kParallelRows = 4000;
+
+/// Reductions (dot products, norms) sum over fixed blocks of kReductionBlock entries (block_dot),
+/// then the block sums in block order: the partition depends on the length only, so the bytes do not
+/// depend on the thread count.
+constexpr Eigen::Index kReductionBlock = 1024;
+
+Eigen::Index reduction_blocks(Eigen::Index n) { return std::max<Eigen::Index>(1, (n + kReductionBlock - 1) / kReductionBlock); }
+
+/// sum_i x_i y_i over one block, in four interleaved partial sums (i mod 4, added pairwise at the
+/// end): a fixed order, and no single chain of dependent additions.
+double block_dot(const double* __restrict x, const double* __restrict y, Eigen::Index n) {
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  Eigen::Index i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s0 += x[i] * y[i];
+    s1 += x[i + 1] * y[i + 1];
+    s2 += x[i + 2] * y[i + 2];
+    s3 += x[i + 3] * y[i + 3];
+  }
+  for (; i < n; ++i) s0 += x[i] * y[i];
+  return (s0 + s1) + (s2 + s3);
 }
 
+double dot(const double* x, const double* y, Eigen::Index n) {
+  const Eigen::Index blocks = reduction_blocks(n);
+  std::vector<double> partial(static_cast<std::size_t>(blocks));
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+  for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+    const Eigen::Index lo = blk * kReductionBlock;
+    partial[blk] = block_dot(x + lo, y + lo, std::min(n, lo + kReductionBlock) - lo);
+  }
+  double s = 0.0;
+  for (const double p : partial) s += p;
+  return s;
+}
+
+double norm(const Eigen::VectorXd& x) { return std::sqrt(dot(x.data(), x.data(), x.size())); }
 
 /// y = A x, one row per iteration: each entry is summed in the row's order by one thread, so the
 /// bytes do not depend on the thread count.
@@ -47,11 +68,130 @@ void multiply(const SparseMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& 
   const auto* outer = a.outerIndexPtr();
   const auto* inner = a.innerIndexPtr();
   const double* value = a.valuePtr();
-#pragma omp parallel for schedule(static) if (n > 20000)
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
   for (Eigen::Index i = 0; i < n; ++i) {
     double s = 0.0;
     for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
     y[i] = s;
+  }
+}
+
+/// r = b - A x (r and x distinct), row by row as multiply.
+void residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x, Eigen::VectorXd& r) {
+  const Eigen::Index n = a.rows();
+  r.resize(n);
+  const auto* outer = a.outerIndexPtr();
+  const auto* inner = a.innerIndexPtr();
+  const double* value = a.valuePtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double s = 0.0;
+    for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
+    r[i] = b[i] - s;
+  }
+}
+
+/// C = diag(scale) A B (+ plus), row-major, for the AMG setup (A P, R (A P), the smoothed
+/// prolongation). Row i of C gathers a_ik b_kj over A's row in order, then each B row in order,
+/// into a dense accumulator; its columns are written sorted. One thread computes a whole row, so the
+/// bytes do not depend on the thread count. Exact zeros are dropped only with drop_zeros.
+SparseMatrix product(const SparseMatrix& a, const SparseMatrix& b, const Eigen::VectorXd* scale = nullptr,
+                     const SparseMatrix* plus = nullptr, bool drop_zeros = false) {
+  const Eigen::Index n = a.rows(), m = b.cols();
+  const auto* a_outer = a.outerIndexPtr();
+  const auto* a_inner = a.innerIndexPtr();
+  const double* a_value = a.valuePtr();
+  const auto* b_outer = b.outerIndexPtr();
+  const auto* b_inner = b.innerIndexPtr();
+  const double* b_value = b.valuePtr();
+  // Rows in fixed chunks, each with its own output, concatenated in row order afterwards.
+  constexpr Eigen::Index kChunk = 1024;
+  const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<std::vector<std::int64_t>> chunk_columns(static_cast<std::size_t>(chunks));
+  std::vector<std::vector<double>> chunk_values(static_cast<std::size_t>(chunks));
+  std::vector<std::int64_t> count(static_cast<std::size_t>(n) + 1, 0);
+#pragma omp parallel if (n > kParallelRows)
+  {
+    std::vector<std::int64_t> mark(static_cast<std::size_t>(m), -1);
+    std::vector<double> sum(static_cast<std::size_t>(m), 0.0);
+    std::vector<std::int64_t> columns;
+#pragma omp for schedule(static)
+    for (Eigen::Index chunk = 0; chunk < chunks; ++chunk) {
+      auto& out_columns = chunk_columns[chunk];
+      auto& out_values = chunk_values[chunk];
+      for (Eigen::Index i = chunk * kChunk, end = std::min(n, i + kChunk); i < end; ++i) {
+        columns.clear();
+        for (auto k = a_outer[i]; k < a_outer[i + 1]; ++k) {
+          const auto r = a_inner[k];
+          for (auto l = b_outer[r]; l < b_outer[r + 1]; ++l) {
+            const auto j = b_inner[l];
+            if (mark[j] != i) {
+              mark[j] = i;
+              sum[j] = 0.0;
+              columns.push_back(j);
+            }
+            sum[j] += a_value[k] * b_value[l];
+          }
+        }
+        if (scale)
+          for (const auto j : columns) sum[j] *= (*scale)[i];
+        if (plus) {
+          for (SparseMatrix::InnerIterator it(*plus, i); it; ++it) {
+            const auto j = it.col();
+            if (mark[j] != i) {
+              mark[j] = i;
+              sum[j] = it.value();
+              columns.push_back(j);
+            } else {
+              sum[j] = it.value() + sum[j];
+            }
+          }
+        }
+        std::sort(columns.begin(), columns.end());
+        const std::size_t before = out_columns.size();
+        for (const auto j : columns) {
+          if (drop_zeros && sum[j] == 0.0) continue;
+          out_columns.push_back(j);
+          out_values.push_back(sum[j]);
+        }
+        count[i + 1] = static_cast<std::int64_t>(out_columns.size() - before);
+      }
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i) count[i + 1] += count[i];
+  SparseMatrix c(n, m);
+  c.resizeNonZeros(count[n]);
+  std::copy(count.begin(), count.end(), c.outerIndexPtr());
+  auto* c_inner = c.innerIndexPtr();
+  double* c_value = c.valuePtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+  for (Eigen::Index chunk = 0; chunk < chunks; ++chunk) {
+    const auto at = count[chunk * kChunk];
+    std::copy(chunk_columns[chunk].begin(), chunk_columns[chunk].end(), c_inner + at);
+    std::copy(chunk_values[chunk].begin(), chunk_values[chunk].end(), c_value + at);
+  }
+  return c;
+}
+
+double relative_residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x) {
+  Eigen::VectorXd r;
+  residual(a, b, x, r);
+  const double nb = norm(b), nr = norm(r);
+  return nb > 0.0 ? nr / nb : nr;
+}
+
+/// Divides every row (and its right side) by the row's largest absolute coefficient, so that rows
+/// of phases with very different densities, and Neumann against MLPG_R rows, weigh alike
+/// (method-notes §4 "equilibrate the rows"; the public code divides by the diagonal).
+void equilibrate_rows(SparseMatrix& a, Eigen::VectorXd& b) {
+#pragma omp parallel for schedule(static) if (a.outerSize() > kParallelRows)
+  for (Eigen::Index r = 0; r < a.outerSize(); ++r) {
+    double biggest = 0.0;
+    for (SparseMatrix::InnerIterator it(a, r); it; ++it) biggest = std::max(biggest, std::abs(it.value()));
+    if (biggest == 0.0) continue;
+    const double s = 1.0 / biggest;
+    for (SparseMatrix::InnerIterator it(a, r); it; ++it) it.valueRef() *= s;
+    b[r] *= s;
   }
 }
 
@@ -89,13 +229,29 @@ class AmgPreconditioner {
   }
   Eigen::ComputationInfo info() const { return info_; }
 
-  /// x = M^{-1} b, one V-cycle from x = 0.
+  /// x = M^{-1} b, one V-cycle from x = 0 (Eigen's interface, for BiCGSTAB).
   template <class Rhs>
   Eigen::VectorXd solve(const Rhs& b) const {
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
+    Eigen::VectorXd x;
     const Eigen::VectorXd rhs = b;
-    cycle(0, row_scale_.cwiseProduct(rhs), x);
+    apply(rhs.data(), x);
     return x;
+  }
+
+  /// x = M^{-1} b, one V-cycle from x = 0, in the levels' preallocated vectors (no allocation, so
+  /// no page faults, per application); b has rows() entries.
+  void apply(const double* b, Eigen::VectorXd& x) const {
+    Level& l = levels_.front();
+    const Eigen::Index n = l.a.rows();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      l.b[i] = row_scale_[i] * b[i];
+      l.x[i] = 0.0;
+    }
+    cycle(0);
+    x.resize(n);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) x[i] = l.x[i];
   }
 
  private:
@@ -104,6 +260,9 @@ class AmgPreconditioner {
     Eigen::VectorXd inv_diag;  ///< 1 / a_ii (0 where a_ii = 0)
     SparseMatrix p;            ///< prolongation from the next coarser level (rows: this level)
     SparseMatrix r;            ///< restriction to it, p^T
+    // Work vectors of a V-cycle, sized once in setup: right side, iterate, residual, the iterate
+    // before a Gauss-Seidel sweep.
+    Eigen::VectorXd b, x, residual, old;
   };
 
   void setup(const SparseMatrix& input) {
@@ -127,8 +286,7 @@ class AmgPreconditioner {
         break;
       }
       level.r = p.transpose();
-      const SparseMatrix ap = level.a * p;
-      a = level.r * ap;
+      a = product(level.r, product(level.a, p));
       level.p = std::move(p);
       levels_.push_back(std::move(level));
     }
@@ -137,6 +295,13 @@ class AmgPreconditioner {
     // kept by the decomposition would amplify that mode by its inverse. Eigen's blocked dense products
     // choose their blocking by thread count; one thread keeps the bytes independent of it. Eigen's
     // thread count is then reset to "follow OpenMP" (0), which is what the engine uses everywhere.
+    for (Level& l : levels_) {
+      const Eigen::Index n = l.a.rows();
+      l.b.setZero(n);
+      l.x.setZero(n);
+      l.residual.setZero(n);
+      l.old.setZero(n);
+    }
     Eigen::setNbThreads(1);
     coarse_.setThreshold(1e-10);
     coarse_.compute(Eigen::MatrixXd(levels_.back().a));
@@ -164,6 +329,7 @@ class AmgPreconditioner {
       if (static_cast<double>(outer[i + 1] - outer[i]) > limit || static_cast<double>(column_count[i]) > limit) border_[i] = 1;
     }
     std::vector<std::int64_t> count(n + 1, 0);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
       if (border_[i]) {
         count[i + 1] = 1;
@@ -181,6 +347,7 @@ class AmgPreconditioner {
     std::copy(count.begin(), count.end(), b.outerIndexPtr());
     auto* b_inner = b.innerIndexPtr();
     double* b_value = b.valuePtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
       auto at = count[i];
       if (border_[i]) {
@@ -198,8 +365,13 @@ class AmgPreconditioner {
   }
 
   static Eigen::VectorXd inverse_diagonal(const SparseMatrix& a) {
-    Eigen::VectorXd d = a.diagonal();
-    for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = d[i] != 0.0 ? 1.0 / d[i] : 0.0;
+    const Eigen::Index n = a.rows();
+    Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      for (SparseMatrix::InnerIterator it(a, i); it; ++it)
+        if (it.col() == i && it.value() != 0.0) d[i] = 1.0 / it.value();
+    }
     return d;
   }
 
@@ -210,6 +382,7 @@ class AmgPreconditioner {
     // Strength from the row alone (symmetrising |a_ij| + |a_ji| gave the same iterations at 1.6 times
     // the setup cost).
     std::vector<std::vector<std::int64_t>> strong(n);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
       double biggest = 0.0;
       for (SparseMatrix::InnerIterator it(a, i); it; ++it)
@@ -266,105 +439,180 @@ class AmgPreconditioner {
     double rho = 1.0;
     for (int it = 0; it < 15; ++it) {
       multiply(a, v, w);
-      w = w.cwiseProduct(inv_diag);
-      rho = w.norm() / v.norm();
-      v = w / w.norm();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+      for (Eigen::Index i = 0; i < n; ++i) w[i] *= inv_diag[i];
+      const double nw = norm(w);
+      rho = nw / norm(v);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+      for (Eigen::Index i = 0; i < n; ++i) v[i] = w[i] / nw;
     }
     const double omega = 4.0 / 3.0 / rho;
-    SparseMatrix ap = a * tentative;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      for (SparseMatrix::InnerIterator it(ap, i); it; ++it) it.valueRef() *= -omega * inv_diag[i];
-    }
-    SparseMatrix p = tentative + ap;
-    p.prune(0.0);
-    return p;
+    Eigen::VectorXd scale(n);
+    for (Eigen::Index i = 0; i < n; ++i) scale[i] = -omega * inv_diag[i];
+    return product(a, tentative, &scale, &tentative, true);  // (I - omega D^-1 A) tentative
   }
 
   /// Hybrid Gauss-Seidel: kBlocks fixed row blocks swept in parallel, in order inside a block.
-  static void gauss_seidel(const Level& l, const Eigen::VectorXd& b, Eigen::VectorXd& x, bool forward) {
+  /// The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
+  static void gauss_seidel(Level& l, bool forward) {
     const Eigen::Index n = l.a.rows();
     const Eigen::Index blocks = std::max<Eigen::Index>(1, std::min<Eigen::Index>(64, n / 1024));
-    const Eigen::VectorXd old = x;
     const auto* outer = l.a.outerIndexPtr();
     const auto* inner = l.a.innerIndexPtr();
     const double* value = l.a.valuePtr();
-#pragma omp parallel for schedule(static) if (n > 20000)
-    for (Eigen::Index blk = 0; blk < blocks; ++blk) {
-      const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
-      for (Eigen::Index s = 0; s < hi - lo; ++s) {
-        const Eigen::Index i = forward ? lo + s : hi - 1 - s;
-        double res = b[i];
-        for (auto k = outer[i]; k < outer[i + 1]; ++k) {
-          const auto j = inner[k];
-          res -= value[k] * (j >= lo && j < hi ? x[j] : old[j]);
+    const double* b = l.b.data();
+    const double* inv_diag = l.inv_diag.data();
+    double* x = l.x.data();
+    double* old = l.old.data();
+#pragma omp parallel if (n > kParallelRows)
+    {
+#pragma omp for schedule(static)
+      for (Eigen::Index i = 0; i < n; ++i) old[i] = x[i];
+#pragma omp for schedule(static)
+      for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+        const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
+        for (Eigen::Index s = 0; s < hi - lo; ++s) {
+          const Eigen::Index i = forward ? lo + s : hi - 1 - s;
+          double res = b[i];
+          for (auto k = outer[i]; k < outer[i + 1]; ++k) {
+            const auto j = inner[k];
+            res -= value[k] * (j >= lo && j < hi ? x[j] : old[j]);
+          }
+          x[i] += inv_diag[i] * res;
         }
-        x[i] += l.inv_diag[i] * res;
       }
     }
   }
 
-  void cycle(std::size_t level, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
-    const Level& l = levels_[level];
+  /// One V-cycle on levels_[level] for its b, from its x.
+  void cycle(std::size_t level) const {
+    Level& l = levels_[level];
     if (level + 1 == levels_.size()) {
       Eigen::setNbThreads(1);
-      x = coarse_.solve(b);
+      l.x = coarse_.solve(l.b);
       Eigen::setNbThreads(0);
       return;
     }
-    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, b, x, true);
-    Eigen::VectorXd ax;
-    multiply(l.a, x, ax);
-    const Eigen::VectorXd coarse_b = l.r * (b - ax);
-    Eigen::VectorXd coarse_x = Eigen::VectorXd::Zero(coarse_b.size());
-    cycle(level + 1, coarse_b, coarse_x);
-    multiply(l.p, coarse_x, ax);
-    x += ax;
-    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, b, x, false);
+    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, true);
+    residual(l.a, l.b, l.x, l.residual);
+    Level& c = levels_[level + 1];
+    multiply(l.r, l.residual, c.b);
+    c.x.setZero();
+    cycle(level + 1);
+    const Eigen::Index n = l.a.rows();
+    const auto* outer = l.p.outerIndexPtr();
+    const auto* inner = l.p.innerIndexPtr();
+    const double* value = l.p.valuePtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double s = 0.0;
+      for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * c.x[inner[k]];
+      l.x[i] += s;
+    }
+    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, false);
   }
 
   Parameters parameters_;
-  std::vector<Level> levels_;
+  mutable std::vector<Level> levels_;  ///< mutable: the work vectors of the V-cycle
   std::vector<char> border_;  ///< 1 for the rows (and columns) left out of the hierarchy
   Eigen::VectorXd row_scale_;  ///< 1 / a_ii of the input matrix (1 where a_ii = 0 or on the border)
   Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> coarse_;
   Eigen::ComputationInfo info_ = Eigen::Success;
 };
 
+/// z = M^{-1} b: the AMG cycles in its own vectors, other preconditioners (ILUT) through Eigen's solve.
+template <class Preconditioner>
+void apply(const Preconditioner& m, const double* b, Eigen::VectorXd& z) {
+  z = m.solve(Eigen::Map<const Eigen::VectorXd>(b, z.size()));
+}
+void apply(const AmgPreconditioner& m, const double* b, Eigen::VectorXd& z) { m.apply(b, z); }
+
+/// Modified Gram-Schmidt of w against the columns 0..k of v (column-major, leading dimension n):
+/// h[0..k] gets the coefficients, and ||w|| after it is returned. Each row of w sees the same
+/// operations as in the textbook loop (w -= h_j v_j for j = 0..k, in order); the subtraction of
+/// column j and the dot product with column j + 1 share one sweep over the rows, so there is one
+/// barrier per column. The dot products are fixed-block reductions (block_dot), so the bytes do not
+/// depend on the thread count.
+double orthogonalise(const Eigen::MatrixXd& v, int k, Eigen::VectorXd& w, double* h, std::vector<double>& partial) {
+  const Eigen::Index n = w.size();
+  const Eigen::Index blocks = reduction_blocks(n);
+  partial.resize(static_cast<std::size_t>(2 * blocks));
+  double* const buffer[2] = {partial.data(), partial.data() + blocks};  // alternate: no race with readers
+  double* const wp = w.data();
+  const double* const vp = v.data();
+  double squared = 0.0;
+#pragma omp parallel if (n > kParallelRows)
+  {
+#pragma omp for schedule(static)
+    for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+      const Eigen::Index lo = blk * kReductionBlock, hi = std::min(n, lo + kReductionBlock);
+      buffer[0][blk] = block_dot(vp + lo, wp + lo, hi - lo);
+    }
+    double c = 0.0;  // h_j, summed by every thread in the same order
+    for (Eigen::Index blk = 0; blk < blocks; ++blk) c += buffer[0][blk];
+    for (int j = 0; j <= k; ++j) {
+#pragma omp master
+      h[j] = c;
+      const double* vj = vp + j * n;
+      const double* next = j < k ? vp + (j + 1) * n : wp;  // after the last column: ||w||^2
+      double* out = buffer[(j + 1) % 2];
+#pragma omp for schedule(static)
+      for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+        const Eigen::Index lo = blk * kReductionBlock, hi = std::min(n, lo + kReductionBlock);
+        for (Eigen::Index i = lo; i < hi; ++i) wp[i] -= c * vj[i];
+        out[blk] = block_dot(next + lo, wp + lo, hi - lo);
+      }
+      c = 0.0;
+      for (Eigen::Index blk = 0; blk < blocks; ++blk) c += out[blk];
+    }
+#pragma omp master
+    squared = c;
+  }
+  return std::sqrt(squared);
+}
+
 /// Restarted GMRES(m) with right preconditioning (Saad & Schultz 1986; Saad, "Iterative methods for
 /// sparse linear systems", Alg. 9.5): its residual estimate is the true residual ||b - A x|| up to
-/// round-off, so the stopping test is on the unpreconditioned system. Modified Gram-Schmidt, Givens
-/// rotations. Returns the iterations used; x holds the initial guess on entry.
+/// round-off, so the stopping test is on the unpreconditioned system. Modified Gram-Schmidt
+/// (orthogonalise above), Givens rotations. Every vector operation is a
+/// row-parallel loop or a fixed-block reduction, so the bytes do not depend on the thread count.
+/// Returns the iterations used; x holds the initial guess on entry.
 template <class Preconditioner>
 int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const Preconditioner& m, int restart,
           int max_iterations, double tolerance, bool& converged) {
   const Eigen::Index n = b.size();
-  const double target = tolerance * b.norm();
+  const double target = tolerance * norm(b);
   Eigen::MatrixXd v(n, restart + 1);
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(restart + 1, restart);
-  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), w, z;
+  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), w(n), z(n), u(n);
+  std::vector<double> partial;
   int total = 0;
   converged = false;
   while (total < max_iterations) {
-    multiply(a, x, w);
-    Eigen::VectorXd r = b - w;
-    double beta = r.norm();
+    residual(a, b, x, w);
+    const double beta = norm(w);
     if (beta <= target) {
       converged = true;
       return total;
     }
-    v.col(0) = r / beta;
+    {
+      double* v0 = v.col(0).data();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+      for (Eigen::Index i = 0; i < n; ++i) v0[i] = w[i] / beta;
+    }
     g.setZero();
     g[0] = beta;
     int k = 0;
     for (; k < restart && total < max_iterations; ++k, ++total) {
-      z = m.solve(v.col(k));
+      apply(m, v.col(k).data(), z);
       multiply(a, z, w);
-      for (int j = 0; j <= k; ++j) {
-        h(j, k) = v.col(j).dot(w);
-        w -= h(j, k) * v.col(j);
+      h(k + 1, k) = orthogonalise(v, k, w, h.col(k).data(), partial);
+      if (h(k + 1, k) != 0.0) {
+        const double hk = h(k + 1, k);
+        double* vk = v.col(k + 1).data();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+        for (Eigen::Index i = 0; i < n; ++i) vk[i] = w[i] / hk;
       }
-      h(k + 1, k) = w.norm();
-      if (h(k + 1, k) != 0.0) v.col(k + 1) = w / h(k + 1, k);
       for (int j = 0; j < k; ++j) {
         const double t = cs[j] * h(j, k) + sn[j] * h(j + 1, k);
         h(j + 1, k) = -sn[j] * h(j, k) + cs[j] * h(j + 1, k);
@@ -383,12 +631,20 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
         break;
       }
     }
-    // x += M^{-1} V_k y with H_k y = g_k (upper triangular).
+    // x += M^{-1} V_k y with H_k y = g_k (upper triangular); V_k y row by row, columns in order.
     const Eigen::VectorXd y = h.topLeftCorner(k, k).triangularView<Eigen::Upper>().solve(g.head(k));
-    x += m.solve(v.leftCols(k) * y);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double s = 0.0;
+      for (int j = 0; j < k; ++j) s += v(i, j) * y[j];
+      u[i] = s;
+    }
+    apply(m, u.data(), z);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) x[i] += z[i];
   }
-  multiply(a, x, w);
-  converged = (b - w).norm() <= target;
+  residual(a, b, x, w);
+  converged = norm(w) <= target;
   return total;
 }
 

@@ -2,7 +2,7 @@
 // system: the 5-point Laplacian on an n x n grid with Neumann boundaries (rows sum to zero, so the
 // constants are its null space), with wall-like rows of the opposite sign on the boundary, bordered
 // as in Simulation::step by a uniform-source column and a mean-pressure row. Every solver must
-// reach the manufactured solution, and GMRES + AMG must give the same bytes on 1 and 2 threads.
+// reach the manufactured solution, and GMRES + AMG must give the same bytes on 1, 2 and 3 threads.
 #include <gtest/gtest.h>
 #include <omp.h>
 
@@ -103,18 +103,30 @@ TEST(LinearSolver, GmresAmgIterationsGrowSlowlyWithSize) {
   EXPECT_LE(iterations[1], 3 * iterations[0] + 10);  // ILU-type preconditioners grow ~4x here
 }
 
-TEST(LinearSolver, GmresAmgGivesTheSameBytesOnOneAndTwoThreads) {
-  const System s = bordered_neumann(160);  // 25 601 unknowns: above the size where loops go parallel
-  Eigen::VectorXd x1, x2;
-  omp_set_num_threads(1);
-  const mlpgr::SolveReport r1 = solve(s, mlpgr::SolverOptions{}, x1);
-  omp_set_num_threads(2);
-  const mlpgr::SolveReport r2 = solve(s, mlpgr::SolverOptions{}, x2);
-  ASSERT_TRUE(r1.ok) << r1.message;
-  ASSERT_TRUE(r2.ok) << r2.message;
-  EXPECT_EQ(r1.iterations, r2.iterations);
-  ASSERT_EQ(x1.size(), x2.size());
-  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+// Every loop of the solver above 4000 rows runs in parallel, and its reductions sum over fixed
+// blocks: 32 401 unknowns put the finest and the first coarse level (5445 rows) above that size, so
+// every parallel path runs. 3 threads split the blocks unevenly.
+TEST(LinearSolver, GmresAmgGivesTheSameBytesOnOneTwoAndThreeThreads) {
+  const System s = bordered_neumann(180);
+  const int saved = omp_get_max_threads();
+  Eigen::VectorXd x[3];
+  mlpgr::SolveReport r[3];
+  for (int t = 0; t < 3; ++t) {
+    omp_set_num_threads(t + 1);
+    r[t] = solve(s, mlpgr::SolverOptions{}, x[t]);
+  }
+  omp_set_num_threads(saved);
+  for (int t = 0; t < 3; ++t) {
+    ASSERT_TRUE(r[t].ok) << r[t].message;
+    EXPECT_LE(r[t].residual, 1e-8);
+  }
+  for (int t = 1; t < 3; ++t) {
+    SCOPED_TRACE(t + 1);
+    EXPECT_EQ(r[0].iterations, r[t].iterations);
+    EXPECT_EQ(std::memcmp(&r[0].residual, &r[t].residual, sizeof(double)), 0);
+    ASSERT_EQ(x[0].size(), x[t].size());
+    EXPECT_EQ(std::memcmp(x[0].data(), x[t].data(), sizeof(double) * static_cast<std::size_t>(x[0].size())), 0);
+  }
 }
 
 TEST(LinearSolver, NonConvergenceIsReportedNotAccepted) {
