@@ -7,6 +7,9 @@
 #   scripts/validate.sh                      # build if needed, queue and run every case, report
 #   scripts/validate.sh --cases A,B          # only cases A and B (each in its own queue), then report
 #   scripts/validate.sh --cases A --fresh    # start A over: its earlier jobs move to WORK/previous/
+#   scripts/validate.sh --quick ...          # without the two most expensive variants (about 10 of the hours):
+#                                            # capillary-wave at 128 per wavelength and rayleigh-taylor at
+#                                            # 120 x 240; the report lists them as not run
 #   scripts/validate.sh --report             # only regenerate docs/validation.md (all cases) from the runs there are
 #   scripts/validate.sh --list               # the case names
 #
@@ -34,11 +37,12 @@ all_cases=(bubble-hysing-tc1 square-droplet capillary-wave rayleigh-taylor-linea
 
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; }
 
-report_only=0 fresh=0 selected=""
+report_only=0 fresh=0 quick=0 selected=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --report) report_only=1 ;;
     --fresh) fresh=1 ;;
+    --quick) quick=1 ;;
     --cases) [[ $# -ge 2 ]] || { echo "validate.sh: --cases needs a comma-separated list" >&2; exit 2; }
              selected=$2; shift ;;
     --cases=*) selected=${1#--cases=} ;;
@@ -74,6 +78,23 @@ if [[ ! -x "$build/bin/mlpgr-runner" || ! -x "$build/bin/mlpgr-postproc" ]]; the
   cmake --build "$build" -j "$(nproc)"
 fi
 mkdir -p "$work"
+if [[ $quick == 1 ]]; then
+  # The same manifests with the finest spacing of these two sweeps left out: the other variants
+  # are the same jobs as in a full run (a later full run keeps them and adds the rest).
+  quick_dir="$work/quick-cases"
+  mkdir -p "$quick_dir"
+  cp "$manifests"/*.json "$quick_dir/"
+  /usr/bin/python3 - "$quick_dir" <<'PY'
+import json, sys
+for name in ("capillary-wave", "rayleigh-taylor"):
+    path = f"{sys.argv[1]}/{name}.json"
+    case = json.load(open(path))
+    spacings = case["sweep"]["particles.spacing"]
+    case["sweep"]["particles.spacing"] = [s for s in spacings if s != min(spacings)]
+    json.dump(case, open(path, "w"), indent=2)
+PY
+  manifests=$quick_dir
+fi
 
 # run_queue QUEUE WALLFILE CASE...: add the cases' manifests (a job already there is skipped), run
 # the queue, record its wall time. A job that fails is reported as such; the queue goes on.

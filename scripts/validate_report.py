@@ -754,6 +754,8 @@ def rt(jobs, sec):
                          " | ".join(cells) + " |")
         if j.state != "done" and j.message:
             sec.lines.append(f"|  | {j.message.replace('|', '/')} |  |  |  |  |  |  |")
+    for n in sorted({60, 120} - {round(1 / j.spacing) for j in runs}):
+        sec.lines.append(f"| {n} x {2 * n} | not run |  |  |  |  |  |  |")
     all_ok = len(runs) == 2 and all(j.complete for j in runs)
     if len(tips) == 2:
         coarse, fine = (tips[k] for k in sorted(tips, reverse=True))
