@@ -25,8 +25,9 @@
 // deterministic). A NumericalError (e.g. BiCGSTAB not converging) skips the benchmark
 // with the engine's message instead of aborting the run.
 //
-// Counters (means per step, ms): neighbours, viscous, assembly, solve, correction, rest = total -
-// the parts; also iterations (Krylov iterations per step, 0 for UMFPACK), particles (fluid),
+// Counters (means per step, ms): neighbours, viscous, assembly (the MLPG_R rows with their MLS,
+// and building the sparse matrix), mls (the MLS part of assembly: StepTimings::mls), solve,
+// correction, rest = total - the parts (the interface identification with two fluids); also iterations (Krylov iterations per step, 0 for UMFPACK), particles (fluid),
 // unknowns, threads.
 #include <benchmark/benchmark.h>
 #include <omp.h>
@@ -100,7 +101,7 @@ void BM_Step(benchmark::State& state) {
   omp_set_num_threads(threads);
   Simulation sim(p.spec, p.state);
 
-  double neighbours = 0, viscous = 0, assembly = 0, solve = 0, correction = 0, rest = 0, total = 0;
+  double neighbours = 0, viscous = 0, assembly = 0, mls = 0, solve = 0, correction = 0, rest = 0, total = 0;
   double iterations = 0;
   std::int64_t unknowns = 0;
   for (auto _ : state) {
@@ -114,10 +115,11 @@ void BM_Step(benchmark::State& state) {
     const auto& t = r->timings;
     neighbours += t.neighbours;
     viscous += t.viscous;
-    assembly += t.assembly;
+    assembly += t.mls + t.assembly;
+    mls += t.mls;
     solve += t.solve;
     correction += t.correction;
-    rest += t.total - (t.neighbours + t.viscous + t.assembly + t.solve + t.correction);
+    rest += t.total - (t.neighbours + t.viscous + t.mls + t.assembly + t.solve + t.correction);
     total += t.total;
     iterations += r->solve.iterations;
     unknowns = r->unknowns;
@@ -127,6 +129,7 @@ void BM_Step(benchmark::State& state) {
   state.counters["neighbours_ms"] = avg_ms(neighbours);
   state.counters["viscous_ms"] = avg_ms(viscous);
   state.counters["assembly_ms"] = avg_ms(assembly);
+  state.counters["mls_ms"] = avg_ms(mls);
   state.counters["solve_ms"] = avg_ms(solve);
   state.counters["correction_ms"] = avg_ms(correction);
   state.counters["rest_ms"] = avg_ms(rest);

@@ -55,20 +55,22 @@ for key, bs in runs.items():
         continue
     assert all(b["time_unit"] == "ms" for b in bs)
     rows[key] = {k: statistics.median(b[k] for b in bs) for k in metrics}
+    # mls_ms (the MLS part of assembly) is missing in files from before it was counted.
+    rows[key]["mls_ms"] = statistics.median(b["mls_ms"] for b in bs) if all("mls_ms" in b for b in bs) else math.nan
     rows[key].update(time_unit="ms", runs=len(bs))
 
 if len(sys.argv) > 2:
     print(f"Median over {len(sys.argv) - 1} files (runs per entry: "
           f"{', '.join(sorted({str(b.get('runs', 1)) for b in rows.values()}))}).\n")
-print("| solver | N (fluid) | threads | ms/step | neighbours | viscous | assembly | solve | correction | rest | iterations |")
-print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+print("| solver | N (fluid) | threads | ms/step | neighbours | viscous | assembly | of which MLS | solve | correction | rest | iterations |")
+print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
 for (n, t, s), b in sorted(rows.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])):
     if b.get("error_occurred"):
-        print(f"| {solver_name[s]} | {n} | {t} | failed: {b.get('error_message', '')} | | | | | | | |")
+        print(f"| {solver_name[s]} | {n} | {t} | failed: {b.get('error_message', '')} | | | | | | | | |")
         continue
-    c = lambda k: f"{b[k]:.1f}" if b[k] >= 1 else f"{b[k]:.2f}"
+    c = lambda k: "n/a" if math.isnan(b[k]) else f"{b[k]:.1f}" if b[k] >= 1 else f"{b[k]:.2f}"
     print(f"| {solver_name[s]} | {int(b['particles'])} | {t} | {b['real_time']:.1f} | {c('neighbours_ms')} | "
-          f"{c('viscous_ms')} | {c('assembly_ms')} | {c('solve_ms')} | {c('correction_ms')} | {c('rest_ms')} | "
+          f"{c('viscous_ms')} | {c('assembly_ms')} | {c('mls_ms')} | {c('solve_ms')} | {c('correction_ms')} | {c('rest_ms')} | "
           f"{b['iterations']:.1f} |")
 
 def slope(points):
