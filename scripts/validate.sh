@@ -4,7 +4,7 @@
 # (`mlpgr-runner queue run --jobs 2`), measures every acceptance quantity with mlpgr-postproc and
 # regenerates docs/validation.md (scripts/validate_report.py).
 #
-#   scripts/validate.sh                      # build if needed, queue and run every case, report
+#   scripts/validate.sh                      # build, queue and run every case, report
 #   scripts/validate.sh --cases A,B          # only cases A and B (each in its own queue), then report
 #   scripts/validate.sh --cases A --fresh    # start A over: its earlier jobs move to WORK/previous/
 #   scripts/validate.sh --quick ...          # without the two most expensive variants (about 10 of the hours):
@@ -73,10 +73,9 @@ if [[ $report_only == 1 ]]; then
   exit 0
 fi
 
-if [[ ! -x "$build/bin/mlpgr-runner" || ! -x "$build/bin/mlpgr-postproc" ]]; then
-  cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release
-  cmake --build "$build" -j "$(nproc)"
-fi
+# Always (incrementally) built, so that the runs use the sources as they are.
+[[ -f "$build/CMakeCache.txt" ]] || cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release
+cmake --build "$build" -j "$(nproc)" --target mlpgr-runner mlpgr-postproc
 mkdir -p "$work"
 if [[ $quick == 1 ]]; then
   # The same manifests with the finest spacing of these two sweeps left out: the other variants
