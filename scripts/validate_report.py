@@ -176,6 +176,12 @@ def order(errors, spacings):
     return out
 
 
+def complete_only(errors, runs):
+    """The errors of the runs that reached their end, None for the others: a run that stopped early
+    (a blow-up) gives no observed order."""
+    return [e if j.complete else None for e, j in zip(errors, runs)]
+
+
 def fmt_orders(orders):
     return ", ".join("n/a" if p is None else f"{p:.2f}" for p in orders) if orders else "n/a"
 
@@ -328,7 +334,7 @@ def bubble(jobs, sec, reference_dir):
             sec.accept(f"dx = 1/80: {title} {acc}", ok, note)
             ok_text = verdict(ok)
         sec.lines.append(f"| {title} | {ref:g} | " + " | ".join(cells) +
-                         f" | {err_text} | {fmt_orders(order(errs, spacings))} | {diff_text} | {acc} | {ok_text} |")
+                         f" | {err_text} | {fmt_orders(order(complete_only(errs, runs), spacings))} | {diff_text} | {acc} | {ok_text} |")
     whole = len(runs) >= 3 and all(j.complete for j in runs)
     sec.accept("the three resolutions converge", converging and whole,
                "" if whole else f"{sum(j.complete for j in runs)} of {len(runs)} runs reached t = 3")
@@ -442,7 +448,7 @@ def droplet(jobs, sec):
             errs.append(e)
         if kind == "rel":
             err_text = ", ".join(mark(pct(e), not j.complete) for e, j in zip(errs, runs))
-            orders = fmt_orders(order(errs, spacings))
+            orders = fmt_orders(order(complete_only(errs, runs), spacings))
         elif kind == "dx":
             err_text = ", ".join(mark("n/a" if e is None else f"{e / j.spacing:+.2f} dx", not j.complete)
                                  for e, j in zip(errs, runs))
