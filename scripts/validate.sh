@@ -84,13 +84,16 @@ if [[ $quick == 1 ]]; then
   mkdir -p "$quick_dir"
   cp "$manifests"/*.json "$quick_dir/"
   /usr/bin/python3 - "$quick_dir" <<'PY'
-import json, sys
+import json, os, sys
 for name in ("capillary-wave", "rayleigh-taylor"):
     path = f"{sys.argv[1]}/{name}.json"
+    if not os.path.exists(path):
+        continue
     case = json.load(open(path))
-    spacings = case["sweep"]["particles.spacing"]
-    case["sweep"]["particles.spacing"] = [s for s in spacings if s != min(spacings)]
-    json.dump(case, open(path, "w"), indent=2)
+    spacings = case.get("sweep", {}).get("particles.spacing")
+    if spacings and len(spacings) > 1:
+        case["sweep"]["particles.spacing"] = [s for s in spacings if s != min(spacings)]
+        json.dump(case, open(path, "w"), indent=2)
 PY
   manifests=$quick_dir
 fi
