@@ -60,35 +60,30 @@ double dot(const double* x, const double* y, Eigen::Index n) {
 
 double norm(const Eigen::VectorXd& x) { return std::sqrt(dot(x.data(), x.data(), x.size())); }
 
-/// y = A x, one row per iteration: each entry is summed in the row's order by one thread, so the
-/// bytes do not depend on the thread count.
-void multiply(const SparseMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
-  const Eigen::Index n = a.rows();
-  y.resize(n);
+/// Row i of A times x, summed in the row's order (so by one thread, whatever the thread count).
+double row_product(const SparseMatrix& a, Eigen::Index i, const Eigen::VectorXd& x) {
   const auto* outer = a.outerIndexPtr();
   const auto* inner = a.innerIndexPtr();
   const double* value = a.valuePtr();
+  double s = 0.0;
+  for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
+  return s;
+}
+
+/// y = A x, one row per iteration (row_product): the bytes do not depend on the thread count.
+void multiply(const SparseMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+  const Eigen::Index n = a.rows();
+  y.resize(n);
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
-  for (Eigen::Index i = 0; i < n; ++i) {
-    double s = 0.0;
-    for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
-    y[i] = s;
-  }
+  for (Eigen::Index i = 0; i < n; ++i) y[i] = row_product(a, i, x);
 }
 
 /// r = b - A x (r and x distinct), row by row as multiply.
 void residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x, Eigen::VectorXd& r) {
   const Eigen::Index n = a.rows();
   r.resize(n);
-  const auto* outer = a.outerIndexPtr();
-  const auto* inner = a.innerIndexPtr();
-  const double* value = a.valuePtr();
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
-  for (Eigen::Index i = 0; i < n; ++i) {
-    double s = 0.0;
-    for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * x[inner[k]];
-    r[i] = b[i] - s;
-  }
+  for (Eigen::Index i = 0; i < n; ++i) r[i] = b[i] - row_product(a, i, x);
 }
 
 /// C = diag(scale) A B (+ plus), row-major, for the AMG setup (A P, R (A P), the smoothed
@@ -500,15 +495,8 @@ class AmgPreconditioner {
     c.x.setZero();
     cycle(level + 1);
     const Eigen::Index n = l.a.rows();
-    const auto* outer = l.p.outerIndexPtr();
-    const auto* inner = l.p.innerIndexPtr();
-    const double* value = l.p.valuePtr();
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
-    for (Eigen::Index i = 0; i < n; ++i) {
-      double s = 0.0;
-      for (auto k = outer[i]; k < outer[i + 1]; ++k) s += value[k] * c.x[inner[k]];
-      l.x[i] += s;
-    }
+    for (Eigen::Index i = 0; i < n; ++i) l.x[i] += row_product(l.p, i, c.x);  // prolongation
     for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, false);
   }
 
