@@ -32,6 +32,10 @@ namespace {
 /// lattice, up to 15 on a disordered Rayleigh-Taylor interface, where it amplified noise.
 constexpr double kMaxTangentialGain = 6.0;
 
+/// Smallest |diagonal| / sum |off-diagonal| of a wall particle's Neumann row that is kept (see
+/// weighted_wall_row in Simulation::step).
+constexpr double kMinWallDominance = 0.2;
+
 double wall_clock() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -419,6 +423,39 @@ const StepReport& Simulation::step(double max_dt) {
     return {slot[w][a], spec_.fluids[a].density * spec_.gravity.dot(domain.delta(P.position[w], P.position[j]))};
   };
   const std::int64_t np = static_cast<std::int64_t>(particle_of.size());
+  // A wall particle whose one-sided Neumann row has lost its diagonal (|diag| < 0.2 sum |c|; the
+  // quadratic rows of a lattice wall have 0.31 to 0.34) takes instead the weighted mean of its
+  // phase-a fluid neighbours' pressures continued hydrostatically to the wall particle,
+  //   p_w = sum_j w_j (p_j + rho_a g . (x_w - x_j)) / sum_j w_j,   w_j = W(|x_j - x_w| / r_s),
+  // the wall condition of Adami, Hu & Adams (2012, J. Comput. Phys. 231, 7057): an M-matrix row,
+  // exact for hydrostatic pressure, first order in the normal derivative of the dynamic pressure.
+  // This happens where the interface meets a wall and cuts the stencil a second time: on
+  // Rayleigh-Taylor 60 x 120 (no shifting) the heavy wall particle at the left contact line had
+  // |diag| / sum |c| = 0.03 to 0.07 and a diagonal 9 to 17 / dx at t = 0.76, took a pressure 1.5
+  // below the fluid beside it and pulled its neighbours into the wall (|u| 0.06 -> 0.23 in two
+  // steps). Used at every wall particle with fluid of the other phase within r_s, healthy rows
+  // included, the mean let a contact-line particle through the wall (Rayleigh-Taylor 30 x 60,
+  // t = 0.94): where it is well posed, the Neumann row is what holds the fluid off the wall.
+  const auto weighted_wall_row = [&](std::int64_t i, int a, const std::vector<std::int32_t>& nodes, Row& row,
+                                     double& rhs_r) {
+    double w_sum = 0.0, b = 0.0;
+    for (std::size_t k = 1; k < nodes.size(); ++k) {
+      const std::int32_t j = nodes[k];
+      if (P.kind[j] != Kind::fluid) continue;
+      const Vec2 d = domain.delta(P.position[i], P.position[j]);  // x_j - x_w
+      if (d.squaredNorm() >= rs * rs) continue;
+      const double w = quartic_weight(d.norm() / rs);
+      if (w == 0.0) continue;
+      row.emplace_back(slot[j][a], -w);
+      w_sum += w;
+      b -= w * spec_.fluids[a].density * spec_.gravity.dot(d);
+    }
+    if (!(w_sum > 0.0)) return false;
+    for (auto& entry : row) entry.second /= w_sum;
+    row.emplace_back(slot[i][a], 1.0);
+    rhs_r = b / w_sum;
+    return true;
+  };
   // With only Neumann and periodic conditions the operator has the constants as null space (its
   // rows sum to zero), and the discrete right side is compatible only up to truncation error.
   // Pinning one particle would dump that incompatibility on it as a point source, which grows
@@ -621,9 +658,26 @@ const StepReport& Simulation::step(double max_dt) {
           }
           row.emplace_back(r, diag);
           rhs[r] = rho * spec_.gravity.dot(nrm);
-          const double t_centre = wall_clock();
-          mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
-          mls_seconds += wall_clock() - t_centre;
+          // A stencil cut by the interface as well as by the wall can lose the row's diagonal
+          // (see weighted_wall_row); healthy one-sided rows have |diag| / sum |c| >= 0.3.
+          double off = 0.0;
+          for (std::size_t k = 0; k + 1 < row.size(); ++k) off += std::abs(row[k].second);
+          if (std::abs(diag) < kMinWallDominance * off) {
+            row.clear();
+            if (weighted_wall_row(i, a, nodes, row, rhs[r])) {
+              identity_centre = true;
+              ++fallback_rows;
+            } else {
+              row.clear();
+              for (std::size_t k = 0; k < used.size(); ++k) row.emplace_back(slot[used[k]][a], grad[k].dot(nrm));
+              row.emplace_back(r, diag);
+            }
+          }
+          if (!identity_centre) {
+            const double t_centre = wall_clock();
+            mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
+            mls_seconds += wall_clock() - t_centre;
+          }
         }
       }
       if (identity_centre) {
