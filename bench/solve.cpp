@@ -15,6 +15,7 @@
 #include <map>
 #include <memory>
 
+#include "mlpgr/memory.hpp"
 #include "mlpgr/linear_solver.hpp"
 #include "mlpgr/simulation.hpp"
 #include "vortex_box.hpp"
@@ -90,4 +91,12 @@ BENCHMARK(BM_Solve)->ArgNames({"N", "threads"})->Unit(benchmark::kMillisecond)->
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// BENCHMARK_MAIN, with the allocator set as mlpgr-runner sets it (mlpgr/memory.hpp).
+int main(int argc, char** argv) {
+  mlpgr::keep_freed_memory();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

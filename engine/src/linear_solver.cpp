@@ -515,34 +515,34 @@ void apply(const Preconditioner& m, const double* b, Eigen::VectorXd& z) {
 }
 void apply(const AmgPreconditioner& m, const double* b, Eigen::VectorXd& z) { m.apply(b, z); }
 
-/// Modified Gram-Schmidt of w against the columns 0..k of v (column-major, leading dimension n):
+/// Modified Gram-Schmidt of w against the basis vectors v[0..k]:
 /// h[0..k] gets the coefficients, and ||w|| after it is returned. Each row of w sees the same
 /// operations as in the textbook loop (w -= h_j v_j for j = 0..k, in order); the subtraction of
 /// column j and the dot product with column j + 1 share one sweep over the rows, so there is one
 /// barrier per column. The dot products are fixed-block reductions (block_dot), so the bytes do not
 /// depend on the thread count.
-double orthogonalise(const Eigen::MatrixXd& v, int k, Eigen::VectorXd& w, double* h, std::vector<double>& partial) {
+double orthogonalise(const std::vector<Eigen::VectorXd>& v, int k, Eigen::VectorXd& w, double* h,
+                     std::vector<double>& partial) {
   const Eigen::Index n = w.size();
   const Eigen::Index blocks = reduction_blocks(n);
   partial.resize(static_cast<std::size_t>(2 * blocks));
   double* const buffer[2] = {partial.data(), partial.data() + blocks};  // alternate: no race with readers
   double* const wp = w.data();
-  const double* const vp = v.data();
   double squared = 0.0;
 #pragma omp parallel if (n > kParallelRows)
   {
 #pragma omp for schedule(static)
     for (Eigen::Index blk = 0; blk < blocks; ++blk) {
       const Eigen::Index lo = blk * kReductionBlock, hi = std::min(n, lo + kReductionBlock);
-      buffer[0][blk] = block_dot(vp + lo, wp + lo, hi - lo);
+      buffer[0][blk] = block_dot(v[0].data() + lo, wp + lo, hi - lo);
     }
     double c = 0.0;  // h_j, summed by every thread in the same order
     for (Eigen::Index blk = 0; blk < blocks; ++blk) c += buffer[0][blk];
     for (int j = 0; j <= k; ++j) {
 #pragma omp master
       h[j] = c;
-      const double* vj = vp + j * n;
-      const double* next = j < k ? vp + (j + 1) * n : wp;  // after the last column: ||w||^2
+      const double* vj = v[j].data();
+      const double* next = j < k ? v[j + 1].data() : wp;  // after the last column: ||w||^2
       double* out = buffer[(j + 1) % 2];
 #pragma omp for schedule(static)
       for (Eigen::Index blk = 0; blk < blocks; ++blk) {
@@ -570,7 +570,15 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
           int max_iterations, double tolerance, bool& converged) {
   const Eigen::Index n = b.size();
   const double target = tolerance * norm(b);
-  Eigen::MatrixXd v(n, restart + 1);
+  // The basis vectors are allocated as they are needed (73 of the 101 at N = 1e5), each from the
+  // heap: one (n x 101) matrix was 80 MB at 1e5, above glibc's mmap threshold, so every solve
+  // mapped it afresh and took 14 000 page faults writing into it.
+  std::vector<Eigen::VectorXd> v;
+  v.reserve(static_cast<std::size_t>(restart) + 1);
+  const auto column = [&](int k) -> double* {
+    while (static_cast<int>(v.size()) <= k) v.emplace_back(n);
+    return v[static_cast<std::size_t>(k)].data();
+  };
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(restart + 1, restart);
   Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), w(n), z(n), u(n);
   std::vector<double> partial;
@@ -584,7 +592,7 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
       return total;
     }
     {
-      double* v0 = v.col(0).data();
+      double* v0 = column(0);
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
       for (Eigen::Index i = 0; i < n; ++i) v0[i] = w[i] / beta;
     }
@@ -592,12 +600,12 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
     g[0] = beta;
     int k = 0;
     for (; k < restart && total < max_iterations; ++k, ++total) {
-      apply(m, v.col(k).data(), z);
+      apply(m, column(k), z);
       multiply(a, z, w);
       h(k + 1, k) = orthogonalise(v, k, w, h.col(k).data(), partial);
       if (h(k + 1, k) != 0.0) {
         const double hk = h(k + 1, k);
-        double* vk = v.col(k + 1).data();
+        double* vk = column(k + 1);
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
         for (Eigen::Index i = 0; i < n; ++i) vk[i] = w[i] / hk;
       }
@@ -624,7 +632,7 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
       double s = 0.0;
-      for (int j = 0; j < k; ++j) s += v(i, j) * y[j];
+      for (int j = 0; j < k; ++j) s += v[static_cast<std::size_t>(j)][i] * y[j];
       u[i] = s;
     }
     apply(m, u.data(), z);

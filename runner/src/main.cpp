@@ -14,6 +14,7 @@
 #include "manifest.hpp"
 #include "mlpgr/case.hpp"
 #include "mlpgr/errors.hpp"
+#include "mlpgr/memory.hpp"
 #include "mlpgr/version.hpp"
 #include "queue.hpp"
 #include "run.hpp"
@@ -195,6 +196,7 @@ Subcommand add_slurm(CLI::App& app) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  mlpgr::keep_freed_memory();
   CLI::App app{
       "mlpgr-runner: validates and runs mlpgr case manifests, resumes and queues runs, writes Slurm job "
       "arrays",
