@@ -423,8 +423,9 @@ const StepReport& Simulation::step(double max_dt) {
     return {slot[w][a], spec_.fluids[a].density * spec_.gravity.dot(domain.delta(P.position[w], P.position[j]))};
   };
   const std::int64_t np = static_cast<std::int64_t>(particle_of.size());
-  // A wall particle whose one-sided Neumann row has lost its diagonal (|diag| < 0.2 sum |c|; the
-  // quadratic rows of a lattice wall have 0.31 to 0.34) takes instead the weighted mean of its
+  // A wall particle at a contact line (fluid of the other phase within r_s) whose one-sided Neumann
+  // row has lost its diagonal (|diag| < 0.2 sum |c|; the quadratic rows of a lattice wall have
+  // 0.31 to 0.34) takes instead the weighted mean of its
   // phase-a fluid neighbours' pressures continued hydrostatically to the wall particle,
   //   p_w = sum_j w_j (p_j + rho_a g . (x_w - x_j)) / sum_j w_j,   w_j = W(|x_j - x_w| / r_s),
   // the wall condition of Adami, Hu & Adams (2012, J. Comput. Phys. 231, 7057): an M-matrix row,
@@ -436,6 +437,19 @@ const StepReport& Simulation::step(double max_dt) {
   // steps). Used at every wall particle with fluid of the other phase within r_s, healthy rows
   // included, the mean let a contact-line particle through the wall (Rayleigh-Taylor 30 x 60,
   // t = 0.94): where it is well posed, the Neumann row is what holds the fluid off the wall.
+  // Away from contact lines rows lose their diagonal too (the bubble's slip side walls at
+  // y = 0.3 from t = 0.62: ratios down to 0.003, where the liquid flows down along the wall), but
+  // the mean there made the bubble fail at t = 1.96 instead of 2.42, so they keep the Neumann row.
+  const auto at_contact_line = [&](std::int64_t i, int a) {
+    if (phases != 2) return false;
+    for (std::int32_t j : nb.of(i)) {
+      if (P.kind[j] == Kind::fluid && P.phase[j] != a &&
+          domain.delta(P.position[i], P.position[j]).squaredNorm() < rs * rs) {
+        return true;
+      }
+    }
+    return false;
+  };
   const auto weighted_wall_row = [&](std::int64_t i, int a, const std::vector<std::int32_t>& nodes, Row& row,
                                      double& rhs_r) {
     double w_sum = 0.0, b = 0.0;
@@ -662,7 +676,7 @@ const StepReport& Simulation::step(double max_dt) {
           // (see weighted_wall_row); healthy one-sided rows have |diag| / sum |c| >= 0.3.
           double off = 0.0;
           for (std::size_t k = 0; k + 1 < row.size(); ++k) off += std::abs(row[k].second);
-          if (std::abs(diag) < kMinWallDominance * off) {
+          if (std::abs(diag) < kMinWallDominance * off && at_contact_line(i, a)) {
             row.clear();
             if (weighted_wall_row(i, a, nodes, row, rhs[r])) {
               identity_centre = true;
