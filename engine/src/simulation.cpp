@@ -676,16 +676,12 @@ const StepReport& Simulation::step(double max_dt) {
           // (see weighted_wall_row); healthy one-sided rows have |diag| / sum |c| >= 0.3.
           double off = 0.0;
           for (std::size_t k = 0; k + 1 < row.size(); ++k) off += std::abs(row[k].second);
-          if (std::abs(diag) < kMinWallDominance * off && at_contact_line(i, a)) {
-            row.clear();
-            if (weighted_wall_row(i, a, nodes, row, rhs[r])) {
-              identity_centre = true;
-              ++fallback_rows;
-            } else {
-              row.clear();
-              for (std::size_t k = 0; k < used.size(); ++k) row.emplace_back(slot[used[k]][a], grad[k].dot(nrm));
-              row.emplace_back(r, diag);
-            }
+          Row mean;
+          if (std::abs(diag) < kMinWallDominance * off && at_contact_line(i, a) &&
+              weighted_wall_row(i, a, nodes, mean, rhs[r])) {
+            row.swap(mean);
+            identity_centre = true;
+            ++fallback_rows;
           }
           if (!identity_centre) {
             const double t_centre = wall_clock();

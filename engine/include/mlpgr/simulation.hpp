@@ -28,7 +28,9 @@ struct StepReport {
   SolveReport solve;
   StepTimings timings;
   std::int64_t unknowns = 0;
-  std::int64_t rows_with_fallback = 0;  ///< PPE rows whose MLS fell back from the quadratic basis, or wall rows replaced by the weighted mean
+  /// PPE rows whose MLS fell back from the quadratic basis, and contact-line wall rows that took
+  /// the weighted mean of their neighbours instead of the Neumann condition.
+  std::int64_t rows_with_fallback = 0;
   std::int64_t interface_particles = 0;  ///< fluid particles with two pressures this step
   /// Interface one-sided velocity stencils that were singular and used both phases instead.
   std::int64_t one_sided_fallbacks = 0;
