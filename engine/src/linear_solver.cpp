@@ -20,8 +20,9 @@ std::string scientific(double v) {
 
 /// Loops over rows go parallel above this many rows. Below it a fork and its barrier cost more than
 /// the loop saves (measured on the bench/step.cpp systems, docs/performance.md); the result does not
-/// depend on it.
-constexpr Eigen::Index kParallelRows = 4000;
+/// depend on it. 1500 (was 4000) puts the first coarse AMG level at N = 1e4 (1701 rows) on both
+/// threads: 2-thread step 157 / 167 / 156 ms against 180 / 179 / 169 in three interleaved pairs.
+constexpr Eigen::Index kParallelRows = 1500;
 
 /// Reductions (dot products, norms) sum over fixed blocks of kReductionBlock entries (block_dot),
 /// then the block sums in block order: the partition depends on the length only, so the bytes do not
