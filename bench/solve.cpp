@@ -15,7 +15,6 @@
 #include <map>
 #include <memory>
 
-#include "mlpgr/memory.hpp"
 #include "mlpgr/linear_solver.hpp"
 #include "mlpgr/simulation.hpp"
 #include "vortex_box.hpp"
@@ -91,12 +90,4 @@ BENCHMARK(BM_Solve)->ArgNames({"N", "threads"})->Unit(benchmark::kMillisecond)->
 
 }  // namespace
 
-// BENCHMARK_MAIN, with the allocator set as mlpgr-runner sets it (mlpgr/memory.hpp).
-int main(int argc, char** argv) {
-  mlpgr::keep_freed_memory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+#include "allocator_main.hpp"

@@ -39,7 +39,6 @@
 #include <string>
 #include <utility>
 
-#include "mlpgr/memory.hpp"
 #include "mlpgr/simulation.hpp"
 #include "vortex_box.hpp"
 
@@ -156,12 +155,4 @@ BENCHMARK(BM_Step)->Apply(sizes)->ArgsProduct({{100'000}, {1, 2}, {0}})->Iterati
 
 }  // namespace
 
-// BENCHMARK_MAIN, with the allocator set as mlpgr-runner sets it (mlpgr/memory.hpp).
-int main(int argc, char** argv) {
-  mlpgr::keep_freed_memory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+#include "allocator_main.hpp"
