@@ -144,10 +144,9 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
     throw InputError("Simulation: at most two fluids (the interface treatment is two-phase), got " +
                      std::to_string(spec_.fluids.size()));
   }
-  if (std::count(used.begin(), used.end(), 1) > 1) {
-    // Remeshing would interpolate across the interface (shifting is phase-aware, shifting.hpp).
-    if (spec_.method.remesh_interval > 0) throw InputError("Simulation: remeshing works with one fluid only");
-  }
+  // Two phases are remeshed onto a layout conforming to the interface (remesh_interface), one onto
+  // the lattice (remesh).
+  two_phase_ = std::count(used.begin(), used.end(), 1) > 1;
   // A period shorter than twice the neighbour radius would let a particle meet another from both
   // sides at once; the minimum image then drops one of the two and the stencils are wrong.
   const double reach = 2.0 * (spec_.method.support_radius + spec_.method.subdomain_radius) * spec_.spacing;
@@ -156,9 +155,14 @@ Simulation::Simulation(CaseSpec spec, State state) : spec_(std::move(spec)), sta
     throw InputError("Simulation: a periodic extent must exceed 2 (support_radius + subdomain_radius) spacings = " +
                      std::to_string(reach));
   }
+  setup_walls();
+}
+
+void Simulation::setup_walls() {
   walls_ = classify_walls(state_.particles, spec_.domain, spec_.boundaries, spec_.spacing);
   // The highest wall particle, leftmost among equals (walls never move).
   const ParticleSet& p = state_.particles;
+  reference_wall_ = -1;
   for (std::size_t i = 0; i < p.size(); ++i) {
     if (p.kind[i] != Kind::wall) continue;
     const auto r = static_cast<std::int64_t>(i);
@@ -867,7 +871,13 @@ const StepReport& Simulation::step(double max_dt) {
   state_.time += dt;
   state_.step += 1;
   state_.dt = dt;
-  if (spec_.method.remesh_interval > 0 && state_.step % spec_.method.remesh_interval == 0) remesh(state_, spec_);
+  if (spec_.method.remesh_interval > 0 && state_.step % spec_.method.remesh_interval == 0) {
+    if (two_phase_) {
+      remesh_two_phase(rep);
+    } else {
+      remesh(state_, spec_);
+    }
+  }
   rep.interface_particles = 0;
   for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;
   rep.one_sided_fallbacks = one_sided_fallbacks;
@@ -877,6 +887,29 @@ const StepReport& Simulation::step(double max_dt) {
   rep.timings.total = wall_clock() - t_start;
   report_ = rep;
   return report_;
+}
+
+void Simulation::remesh_two_phase(StepReport& rep) {
+  // The interface of the new positions, identified as the next step would (interface.hpp); the
+  // state keeps the flags of the solve that gave its pressures, which the interpolation needs.
+  const Domain& domain = spec_.domain;
+  const double dx = spec_.spacing;
+  ParticleSet cur = state_.particles;
+  const NeighbourList nb =
+      find_neighbours(cur.position, domain, (spec_.method.support_radius + spec_.method.subdomain_radius) * dx);
+  identify_interface(cur, domain, nb, spec_.fluids, dx, spec_.method.interface_radius * dx,
+                     spec_.method.interface_threshold, interface_layer_phase(spec_.fluids));
+  const InterfaceGeometry geometry = interface_geometry(cur, domain, nb, spec_.method.curvature_radius * dx,
+                                                        spec_.method.curvature_smoothing * dx);
+  const InterfaceRemeshReport r =
+      remesh_interface(state_, spec_, cur, geometry.normal, interface_layer_phase(spec_.fluids));
+  if (r.done) {
+    setup_walls();
+    rep.remeshed = 1;
+  } else {
+    rep.remeshed = -1;
+    rep.remesh_skipped = r.skipped;
+  }
 }
 
 }  // namespace mlpgr

@@ -104,7 +104,7 @@ double quartic_weight(double q) {
   return 1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2;
 }
 
-double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing) {
+double region_perimeter(std::span<const Vec2> positions, std::span<const double> in_region, double spacing) {
   if (positions.size() != in_region.size()) throw InputError("region_perimeter: sizes differ");
   if (!(spacing > 0.0)) throw InputError("region_perimeter: spacing must be > 0");
   // h = 3.75 spacing: measured in tests/postproc/metrics.cpp as the balance between the lattice ripples
@@ -115,7 +115,7 @@ double region_perimeter(std::span<const Vec2> positions, std::span<const std::ui
   bool any = false;
   Vec2 lo{0.0, 0.0}, hi{0.0, 0.0};
   for (std::size_t i = 0; i < positions.size(); ++i) {
-    if (!in_region[i]) continue;
+    if (!(in_region[i] > 0.0)) continue;
     if (!any) lo = hi = positions[i];
     lo = lo.cwiseMin(positions[i]);
     hi = hi.cwiseMax(positions[i]);
@@ -130,13 +130,13 @@ double region_perimeter(std::span<const Vec2> positions, std::span<const std::ui
   const long ny = static_cast<long>(std::ceil((hi.y() - lo.y()) / step)) + 1;
   // Only particles that can reach the grid matter.
   std::vector<Vec2> pts;
-  std::vector<std::uint8_t> ind;
+  std::vector<double> ind;
   for (std::size_t i = 0; i < positions.size(); ++i) {
     const Vec2& p = positions[i];
     if (p.x() > lo.x() - h && p.x() < lo.x() + static_cast<double>(nx) * step + h && p.y() > lo.y() - h &&
         p.y() < lo.y() + static_cast<double>(ny) * step + h) {
       pts.push_back(p);
-      ind.push_back(in_region[i] ? 1 : 0);
+      ind.push_back(in_region[i]);
     }
   }
   const PointGrid grid(pts, h, 0.0);
@@ -201,30 +201,32 @@ double region_perimeter(std::span<const Vec2> positions, std::span<const std::ui
 FluidMetrics fluid_metrics(const store::Snapshot& s, std::uint8_t phase, double spacing) {
   FluidMetrics m;
   std::vector<Vec2> pts;
-  std::vector<std::uint8_t> ind;
+  std::vector<double> fraction;
   std::size_t count = 0;
+  double volume = 0.0;
   Vec2 sx{0.0, 0.0}, su{0.0, 0.0};
   for (std::size_t i = 0; i < s.size(); ++i) {
     if (s.kind[i] != Kind::fluid) continue;
     m.max_speed = std::max(m.max_speed, s.velocity[i].norm());
     pts.push_back(s.position[i]);
+    // The interface passes through the interface particles' centres: half of each one's cell
+    // lies in either fluid.
     const bool mine = s.phase[i] == phase;
-    ind.push_back(mine ? 1 : 0);
-    if (mine) {
-      ++count;
-      sx += s.position[i];
-      su += s.velocity[i];
-    }
+    const double f = s.interface[i] != 0 ? 0.5 : (mine ? 1.0 : 0.0);
+    fraction.push_back(f);
+    if (mine) ++count;
+    volume += f;
+    sx += f * s.position[i];
+    su += f * s.velocity[i];
   }
   if (count == 0) {
     throw InputError("snapshot at step " + std::to_string(s.header.step) + " has no fluid particle of phase " +
                      std::to_string(phase));
   }
-  const double n = static_cast<double>(count);
-  m.area = n * spacing * spacing;
-  m.centroid = sx / n;
-  m.velocity = su / n;
-  const double perimeter = region_perimeter(pts, ind, spacing);
+  m.area = volume * spacing * spacing;
+  m.centroid = sx / volume;
+  m.velocity = su / volume;
+  const double perimeter = region_perimeter(pts, fraction, spacing);
   m.circularity = perimeter > 0.0 ? 2.0 * std::sqrt(std::numbers::pi * m.area) / perimeter : 0.0;
   return m;
 }

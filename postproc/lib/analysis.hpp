@@ -17,20 +17,28 @@ namespace mlpgr::postproc {
 /// mls.hpp), used for every smoothing and fit below.
 double quartic_weight(double q);
 
-/// Perimeter of the region occupied by the marked particles, from a reconstructed interface: the 0.5
-/// contour of the smoothed colour function c(x) = sum_j w(|x - x_j| / h) I_j / sum_j w(|x - x_j| / h)
-/// (Shepard average of the indicator I_j = in_region[j] over all `positions`, quartic weight,
-/// h = 3.75 spacing), traced by marching squares on a grid of step spacing / 2 and summed segment by segment
-/// (Lorensen & Cline 1987 in 2-D; saddles resolved by the cell-centre value). A point with no particle
-/// within h counts as outside. The 0.5 level of a Shepard-smoothed lattice indicator sits half-way
-/// between the last particle inside and the first outside, i.e. on the boundary of the particles' cells;
-/// curvature moves it inwards by O(h^2 kappa) (both measured in tests/postproc/metrics.cpp).
-double region_perimeter(std::span<const Vec2> positions, std::span<const std::uint8_t> in_region, double spacing);
+/// Perimeter of the region occupied by the particles, each with the fraction in_region[j] (0 to 1) of
+/// its cell inside, from a reconstructed interface: the 0.5 contour of the smoothed colour function
+/// c(x) = sum_j w(|x - x_j| / h) I_j / sum_j w(|x - x_j| / h) (Shepard average of I_j = in_region[j]
+/// over all `positions`, quartic weight, h = 3.75 spacing), traced by marching squares on a grid of step
+/// spacing / 2 and summed segment by segment (Lorensen & Cline 1987 in 2-D; saddles resolved by the
+/// cell-centre value). A point with no particle within h counts as outside. The 0.5 level of a
+/// Shepard-smoothed lattice indicator of 0s and 1s sits half-way between the last particle inside and
+/// the first outside, i.e. on the boundary of the particles' cells, and passes through particles of
+/// fraction 1/2; curvature moves it inwards by O(h^2 kappa) (both measured in
+/// tests/postproc/metrics.cpp).
+double region_perimeter(std::span<const Vec2> positions, std::span<const double> in_region, double spacing);
 
+/// Every particle has the lattice volume spacing^2. The sharp interface passes through the centres of
+/// the interface particles (the engine's interface.hpp), so an interface particle puts half of its
+/// volume in each fluid; the others all of it in their own. Counting only the fluid's own particles
+/// leaves out a band of half a spacing along the interface: on the Hysing bubble at dx = 1/40 that made
+/// the mean velocity 10 % faster than d(centroid)/dt (the internal circulation runs down along the
+/// interface), with the half volumes they agree within 1.5 % (t = 0.3 to 0.9).
 struct FluidMetrics {
-  double area = 0.0;        ///< particle count x spacing^2
-  Vec2 centroid{0.0, 0.0};  ///< mean particle position (all particles have the lattice volume)
-  Vec2 velocity{0.0, 0.0};  ///< mean particle velocity
+  double area = 0.0;        ///< the fluid's particle volume: (own particles + interface particles / 2) x spacing^2
+  Vec2 centroid{0.0, 0.0};  ///< volume-weighted mean particle position
+  Vec2 velocity{0.0, 0.0};  ///< volume-weighted mean particle velocity
   double circularity = 0.0; ///< 2 sqrt(pi area) / region_perimeter (Hysing et al. 2009)
   double max_speed = 0.0;   ///< largest |u| over all fluid particles of every phase
 };

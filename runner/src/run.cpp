@@ -439,6 +439,9 @@ int Session::loop() {
       sim_ = std::make_unique<Simulation>(spec, std::move(landed));
     }
     if (rep.solve.fell_back) log_.file_only("step " + std::to_string(sim_->state().step) + ": " + rep.solve.message);
+    if (rep.remeshed < 0) {
+      log_.file_only("step " + std::to_string(sim_->state().step) + ": remeshing skipped: " + rep.remesh_skipped);
+    }
     HistoryRow row = history_row(&rep);
     // The step's snapshot and checkpoint come before its history row, so that the row can say what
     // they cost; the end of the run writes both here too, as part of its last step.

@@ -40,9 +40,9 @@ mlpgr::State lattice(double dx, Inside inside, Vec2 u, double time, std::int64_t
 }
 
 double circularity_of(const mlpgr::State& s, double dx) {
-  std::vector<std::uint8_t> in(s.particles.size());
-  for (std::size_t i = 0; i < in.size(); ++i) in[i] = s.particles.phase[i] == 0 ? 1 : 0;
-  const double area = std::count(in.begin(), in.end(), 1) * dx * dx;
+  std::vector<double> in(s.particles.size());
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = s.particles.phase[i] == 0 ? 1.0 : 0.0;
+  const double area = static_cast<double>(std::count(in.begin(), in.end(), 1.0)) * dx * dx;
   const double p = mlpgr::postproc::region_perimeter(s.particles.position, in, dx);
   return 2.0 * std::sqrt(std::numbers::pi * area) / p;
 }
@@ -158,6 +158,43 @@ TEST(MetricsCli, TranslatedCircle) {
   std::ifstream f(file);
   std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   EXPECT_EQ(text, out);
+}
+
+TEST(MetricsCli, InterfaceParticlesCountHalf) {
+  // A gas layer y < y_I under liquid, the interface row (liquid, flagged) at y_I = (m + 1/2) dx on the
+  // lattice rows (j + 1/2) dx, u_y = y. Exact over the gas region [0, 1] x [0, y_I]: area y_I, mean
+  // y and mean u_y both y_I / 2. With the interface row's half volumes the sums are the midpoint rule
+  // with a half cell at the interface: area exact, the means off by dx / (8 (m + 1/2)) only. Counting
+  // the gas particles alone would give area m dx and means m dx / 2 (off by dx / 2 and dx / 4).
+  synth::TempDir tmp("metrics_half");
+  const double dx = 1.0 / 40.0;
+  const int n = 40, m = 17;
+  const double y_i = (m + 0.5) * dx;
+  synth::write_case(tmp.path, "layer", {"liquid", "gas"}, dx);
+  auto s = synth::make_state(0.0, 0);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const Vec2 x{(i + 0.5) * dx, (j + 0.5) * dx};
+      const std::size_t k = s.particles.add(x, Vec2{0.0, x.y()}, j < m ? 0 : 1, Kind::fluid);
+      if (j == m) s.particles.flags[k] |= mlpgr::flag::interface;
+    }
+  }
+  synth::finish(s);
+  synth::write_snap(tmp.path, s);
+  std::string out;
+  ASSERT_EQ(synth::run_command(synth::exe() + " metrics " + tmp.path.string() + " --fluid gas", &out), 0) << out;
+  const auto rows = synth::parse_csv(out);
+  ASSERT_EQ(rows.size(), 1u);
+  const double tol = dx / (8.0 * (m + 0.5)) * 1.0001;
+  EXPECT_NEAR(rows[0][1], y_i, 1e-12);
+  EXPECT_NEAR(rows[0][3], 0.5 * y_i, tol);
+  EXPECT_NEAR(rows[0][5], 0.5 * y_i, tol);
+  // The liquid above: area 1 - y_I, mean y (1 + y_I) / 2.
+  ASSERT_EQ(synth::run_command(synth::exe() + " metrics " + tmp.path.string() + " --fluid liquid", &out), 0) << out;
+  const auto liquid = synth::parse_csv(out);
+  ASSERT_EQ(liquid.size(), 1u);
+  EXPECT_NEAR(liquid[0][1], 1.0 - y_i, 1e-12);
+  EXPECT_NEAR(liquid[0][3], 0.5 * (1.0 + y_i), tol);
 }
 
 TEST(MetricsCli, BadInputs) {

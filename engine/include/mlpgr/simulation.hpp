@@ -37,6 +37,10 @@ struct StepReport {
   /// Interface particles where tangential-stress continuity could not be imposed (kept the diffused u*).
   std::int64_t tangential_fallbacks = 0;
   std::int64_t failed_curvature_fits = 0;  ///< interface particles whose curve fit failed (kappa = 0)
+  /// Two-phase remeshing (method.remesh_interval, remesh_interface): 1 when this step ended with
+  /// one, -1 when one was due but skipped (remesh_skipped says why), else 0.
+  int remeshed = 0;
+  std::string remesh_skipped;
 };
 
 struct Diagnostics {
@@ -72,6 +76,13 @@ class Simulation {
   WallGeometry walls_;
   std::int64_t reference_wall_ = -1;  ///< wall particle whose pressure is reported as 0 (-1: none)
   StepReport report_;
+  bool two_phase_ = false;  ///< both fluids have particles (remeshing conforms to the interface)
+
+  /// Wall normals, dummy anchors and reference_wall_ from the particles (after the fluid
+  /// particles change in number, the walls' indices move).
+  void setup_walls();
+  /// remesh_interface on the present state; fills rep.remeshed / remesh_skipped.
+  void remesh_two_phase(StepReport& rep);
 };
 
 }  // namespace mlpgr
