@@ -160,6 +160,7 @@ class Session {
   double checkpoint_seconds_ = -1.0;  ///< how long the last checkpoint write took
   double snapshot_seconds_ = -1.0;
   std::deque<double> step_seconds_;
+  std::int64_t remesh_skips_ = 0;  ///< two-phase remeshings skipped in a row (logged at 1, 2, 4, ...)
   int threads_ = 0;
   Profile profile_;
   const Clock::time_point session_start_ = Clock::now();
@@ -440,7 +441,18 @@ int Session::loop() {
     }
     if (rep.solve.fell_back) log_.file_only("step " + std::to_string(sim_->state().step) + ": " + rep.solve.message);
     if (rep.remeshed < 0) {
-      log_.file_only("step " + std::to_string(sim_->state().step) + ": remeshing skipped: " + rep.remesh_skipped);
+      ++remesh_skips_;
+      if ((remesh_skips_ & (remesh_skips_ - 1)) == 0) {
+        log_.file_only("step " + std::to_string(sim_->state().step) + ": remeshing skipped" +
+                       (remesh_skips_ > 1 ? " (" + std::to_string(remesh_skips_) + " times in a row)" : "") + ": " +
+                       rep.remesh_skipped);
+      }
+    } else if (rep.remeshed > 0) {
+      if (remesh_skips_ > 0) {
+        log_.file_only("step " + std::to_string(sim_->state().step) + ": remeshing again after " +
+                       std::to_string(remesh_skips_) + " skipped");
+      }
+      remesh_skips_ = 0;
     }
     HistoryRow row = history_row(&rep);
     // The step's snapshot and checkpoint come before its history row, so that the row can say what

@@ -235,20 +235,17 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
 // through and once stopped by SIGTERM after its fifth step and resumed; every history column but
 // the wall-clock ones must agree exactly. (A --max-wall 1 stop was not reliable: with the faster
 // solver the whole run sometimes took less than a second.)
-TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
-  TempDir tmp("rt-resume");
-  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("rayleigh-taylor")) +
-                           " --quiet --threads 2 --set particles.spacing=0.03333333333333333"
-                           " --set output.snapshot_interval=0.25 --set time.end=1.0 --out ";
+// Interrupts `base + out` by SIGTERM once history.csv has a header and `rows` steps (exit 75, a
+// checkpoint at a step boundary), resumes it, and compares its history with an uninterrupted run's.
+void expect_resume_equals_straight(const TempDir& tmp, const std::string& base, int rows,
+                                   const std::vector<std::string>& columns) {
   run_ok(base + q(tmp / "straight"));
-  // Interrupted by SIGTERM once history.csv has a header and five steps (exit 75, a checkpoint at a
-  // step boundary), then resumed.
   const std::string history = q(tmp / "resumed" / "history.csv");
   {
     std::ofstream script(tmp / "interrupt.sh");
     script << base << q(tmp / "resumed") << " &\npid=$!\n"
            << "while kill -0 $pid 2>/dev/null && ! { [ -f " << history << " ] && [ $(wc -l < " << history
-           << ") -ge 7 ]; }; do sleep 0.02; done\n"
+           << ") -ge " << rows + 2 << " ]; }; do sleep 0.02; done\n"
            << "kill -TERM $pid\nwait $pid\n";
   }
   int status = 0;
@@ -260,13 +257,34 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
   const Csv b = read_csv(tmp / "resumed" / "history.csv");
   ASSERT_EQ(a.rows.size(), b.rows.size());
   ASSERT_GT(a.rows.size(), 10u);
-  for (const std::string name : {"step", "time", "dt", "max_speed", "kinetic_energy", "area_heavy", "area_light",
-                                 "solver_iterations", "solver_residual"}) {
+  for (const std::string& name : columns) {
     const std::size_t ca = a.col(name), cb = b.col(name);
     for (std::size_t r = 0; r < a.rows.size(); ++r) {
       ASSERT_EQ(a.rows[r][ca], b.rows[r][cb]) << name << " differs at row " << r;
     }
   }
+}
+
+TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
+  TempDir tmp("rt-resume");
+  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("rayleigh-taylor")) +
+                           " --quiet --threads 2 --set particles.spacing=0.03333333333333333"
+                           " --set output.snapshot_interval=0.25 --set time.end=1.0 --out ";
+  expect_resume_equals_straight(tmp, base, 5,
+                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_heavy", "area_light",
+                                 "solver_iterations", "solver_residual"});
+}
+
+// The same with the bubble's two-phase remeshing every 3 steps (the fluid particles change in number
+// and identity), interrupted after 7 steps: between two remeshings.
+TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
+  TempDir tmp("bubble-resume");
+  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
+                           " --quiet --threads 2 --set method.remesh_interval=3"
+                           " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
+  expect_resume_equals_straight(tmp, base, 7,
+                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas", "area_liquid",
+                                 "solver_iterations", "solver_residual"});
 }
 
 // Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes
@@ -316,11 +334,14 @@ TEST(SquareDroplet, RelaxesToTheLaplaceCircleAt40PerEdge) {
   EXPECT_LT(last[m.col("max_speed")], 2e-3);
 }
 
-// Rising bubble (Hysing et al. 2009, test case 1; validation.md) at dx = 1/40 to t = 1, past the
-// benchmark's velocity maximum (t = 0.92): the gas centroid at t = 0.5 and 1 within 2 % of Hysing's
-// (measured +1.18 % and +1.02 %); the run must not fail. Hysing's curve is read from
-// ../shared/reference (the benchmark's data, not the product's).
-TEST(RisingBubble, CentroidFollowsHysingToT1AtDx1Over40) {
+// Rising bubble (Hysing et al. 2009, test case 1; validation.md) at dx = 1/40, the manifest's
+// coarsest resolution (acceptance is at 1/80), over the whole benchmark, t = 0 to 3: the run must not
+// fail, and the benchmark quantities from `mlpgr-postproc metrics` against Hysing's (TP2D, the
+// values of validation.md): centroid y(3) within 1 % (measured +0.38 %), max rise velocity within
+// 5 % (+2.94 %) and its time within 0.1 (+0.043), min circularity within 2 % (+1.29 %; the
+// perimeter's smoothing over 3.75 dx makes even the initial circle 1.015 at this resolution).
+// The centroid also follows the MooNMD curve of ../shared/reference within 1 % at t = 0.5, 1, 2.
+TEST(RisingBubble, HysingQuantitiesToT3AtDx1Over40) {
   const fs::path ref_file = fs::path(MLPGR_SOURCE_DIR) / ".." / "shared" / "reference" / "hysing_c1g3l4.txt";
   if (!fs::exists(ref_file)) GTEST_SKIP() << "no " << ref_file;
   std::vector<double> rt, ry;
@@ -342,17 +363,33 @@ TEST(RisingBubble, CentroidFollowsHysingToT1AtDx1Over40) {
   TempDir tmp("bubble");
   const std::string pp = q(bin("mlpgr-postproc"));
   run_ok(q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) + " --out " + q(tmp / "run") +
-         " --quiet --threads 2 --set time.end=1.0 --set output.snapshot_interval=0.05");
+         " --quiet --threads 2");
   const Csv m = parse_csv(run_ok(pp + " metrics " + q(tmp / "run") + " --fluid gas"));
   ASSERT_FALSE(m.rows.empty());
-  EXPECT_NEAR(m.rows.back()[m.col("time")], 1.0, 1e-9);
-  for (const double t : {0.5, 1.0}) {
+  ASSERT_NEAR(m.rows.back()[m.col("time")], 3.0, 1e-9);
+  for (const double t : {0.5, 1.0, 2.0}) {
     std::size_t best = 0;
     for (std::size_t k = 0; k < m.rows.size(); ++k) {
       if (std::abs(m.rows[k][m.col("time")] - t) < std::abs(m.rows[best][m.col("time")] - t)) best = k;
     }
     const double tk = m.rows[best][m.col("time")], y = m.rows[best][m.col("centroid_y")], ref = hysing(tk);
-    std::printf("bubble dx = 1/40: centroid y(%.4f) = %.4f, Hysing %.4f (%+.2f %%)\n", tk, y, ref, 100.0 * (y / ref - 1.0));
-    EXPECT_NEAR(y, ref, 0.02 * ref);
+    std::printf("bubble dx = 1/40: centroid y(%.4f) = %.4f, MooNMD %.4f (%+.2f %%)\n", tk, y, ref,
+                100.0 * (y / ref - 1.0));
+    EXPECT_NEAR(y, ref, 0.01 * ref);
   }
+  std::size_t iv = 0, ic = 0;
+  for (std::size_t k = 0; k < m.rows.size(); ++k) {
+    if (m.rows[k][m.col("velocity_y")] > m.rows[iv][m.col("velocity_y")]) iv = k;
+    if (m.rows[k][m.col("circularity")] < m.rows[ic][m.col("circularity")]) ic = k;
+  }
+  const double y3 = m.rows.back()[m.col("centroid_y")], vmax = m.rows[iv][m.col("velocity_y")],
+               tv = m.rows[iv][m.col("time")], cmin = m.rows[ic][m.col("circularity")];
+  std::printf("bubble dx = 1/40: y(3) %.4f (%+.2f %%), max rise velocity %.4f (%+.2f %%) at t = %.3f (%+.3f), "
+              "min circularity %.4f (%+.2f %%) at t = %.3f\n",
+              y3, 100.0 * (y3 / 1.0813 - 1.0), vmax, 100.0 * (vmax / 0.2417 - 1.0), tv, tv - 0.9213, cmin,
+              100.0 * (cmin / 0.9013 - 1.0), m.rows[ic][m.col("time")]);
+  EXPECT_NEAR(y3, 1.0813, 0.01 * 1.0813);
+  EXPECT_NEAR(vmax, 0.2417, 0.05 * 0.2417);
+  EXPECT_NEAR(tv, 0.9213, 0.1);
+  EXPECT_NEAR(cmin, 0.9013, 0.02 * 0.9013);
 }
