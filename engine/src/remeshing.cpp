@@ -101,22 +101,23 @@ struct CurveFit {
   Vec2 x, d1, d2;  // position and derivatives in arc length
 };
 
-// Cumulative chord lengths of a closed polyline; returns its length.
-double arc_lengths(const std::vector<Vec2>& pts, std::vector<double>& s) {
+// Cumulative chord lengths of a polyline; returns its length (closed: with the closing segment).
+double arc_lengths(const std::vector<Vec2>& pts, bool open, std::vector<double>& s) {
   s.assign(pts.size(), 0.0);
   for (std::size_t k = 1; k < pts.size(); ++k) s[k] = s[k - 1] + (pts[k] - pts[k - 1]).norm();
-  return s.back() + (pts.front() - pts.back()).norm();
+  return open ? s.back() : s.back() + (pts.front() - pts.back()).norm();
 }
 
-// Quadratic least-squares fit of x(s) about s0 over |s - s0| < h (quartic weight), s periodic.
-bool fit_at(const std::vector<Vec2>& pts, const std::vector<double>& s, double length, double s0, double h,
-            CurveFit& out) {
+// Quadratic least-squares fit of x(s) about s0 over |s - s0| < h (quartic weight); s periodic on a
+// closed curve.
+bool fit_at(const std::vector<Vec2>& pts, const std::vector<double>& s, double length, bool open, double s0,
+            double h, CurveFit& out) {
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 3, 2> b = Eigen::Matrix<double, 3, 2>::Zero();
   int count = 0;
   for (std::size_t k = 0; k < pts.size(); ++k) {
     double ds = s[k] - s0;
-    ds -= length * std::round(ds / length);
+    if (!open) ds -= length * std::round(ds / length);
     if (std::abs(ds) >= h) continue;
     const double w = quartic_weight(std::abs(ds) / h);
     const double q = ds / h;
@@ -135,46 +136,121 @@ bool fit_at(const std::vector<Vec2>& pts, const std::vector<double>& s, double l
   return true;
 }
 
-// The closed curve through pts, smoothed and resampled at `count` points of equal arc length (at
-// least 8; 0: length / spacing). Widens the fit window where the points are too sparse.
-bool resample(const std::vector<Vec2>& pts, double spacing, double window, std::vector<CurveFit>& out) {
+// The curve through pts, smoothed and resampled at equal steps of arc length of about `spacing`
+// (a closed curve at >= 8 points, an open one from end to end). Widens the fit window where the
+// points are too sparse.
+bool resample(const std::vector<Vec2>& pts, bool open, double spacing, double window, std::vector<CurveFit>& out) {
   std::vector<double> s;
-  const double length = arc_lengths(pts, s);
-  const auto count = static_cast<std::size_t>(std::max<long>(8, std::lround(length / spacing)));
-  out.resize(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    const double s0 = length * static_cast<double>(i) / static_cast<double>(count);
+  const double length = arc_lengths(pts, open, s);
+  const auto steps = static_cast<std::size_t>(std::max<long>(open ? 2 : 8, std::lround(length / spacing)));
+  out.resize(open ? steps + 1 : steps);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const double s0 = length * static_cast<double>(i) / static_cast<double>(steps);
     bool ok = false;
-    for (double h = window; !ok && h <= 2.5 * window; h *= 1.5) ok = fit_at(pts, s, length, s0, h, out[i]);
+    for (double h = window; !ok && h <= 2.5 * window; h *= 1.5) ok = fit_at(pts, s, length, open, s0, h, out[i]);
     if (!ok) return false;
   }
   return true;
 }
 
-// Points of equal arc-length spacing ~dx along a closed polyline, staggered by `stagger` spacings.
-void ring_points(const std::vector<Vec2>& pts, double dx, double stagger, std::vector<Vec2>& out) {
+// A walled side of the domain: axis, coordinate, and the sign of the inward normal.
+struct Wall {
+  int axis = 0;
+  double at = 0.0;
+  double inward = 1.0;
+  [[nodiscard]] double distance(const Vec2& x) const { return inward * (x[axis] - at); }
+};
+
+std::vector<Wall> walls_of(const Domain& domain) {
+  std::vector<Wall> out;
+  for (int a = 0; a < 2; ++a) {
+    if (a == 0 ? domain.periodic_x : domain.periodic_y) continue;
+    out.push_back({a, domain.min[a], 1.0});
+    out.push_back({a, domain.max[a], -1.0});
+  }
+  return out;
+}
+
+// The nearest wall to x and its distance (-1 and infinity without walls).
+int nearest_wall(const std::vector<Wall>& walls, const Vec2& x, double& distance) {
+  int best = -1;
+  distance = std::numeric_limits<double>::infinity();
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    const double d = walls[w].distance(x);
+    if (d < distance) {
+      distance = d;
+      best = static_cast<int>(w);
+    }
+  }
+  return best;
+}
+
+// Trims the end of an open polyline (front or back) that lies beyond `wall` and continues it along
+// its end tangent to the wall line, at steps of at most `step`. The normals (if any) are continued
+// with the end's normal. False when the end does not head towards the wall (within 73 degrees of
+// its normal) or the polyline gets too short.
+bool end_on_wall(std::vector<Vec2>& pts, std::vector<Vec2>* nrm, bool front, const Wall& wall, double step) {
+  if (!front) {
+    std::reverse(pts.begin(), pts.end());
+    if (nrm != nullptr) std::reverse(nrm->begin(), nrm->end());
+  }
+  std::size_t cut = 0;
+  while (cut + 2 < pts.size() && wall.distance(pts[cut]) <= 0.0) ++cut;
+  pts.erase(pts.begin(), pts.begin() + static_cast<std::ptrdiff_t>(cut));
+  if (nrm != nullptr) nrm->erase(nrm->begin(), nrm->begin() + static_cast<std::ptrdiff_t>(cut));
+  bool ok = pts.size() >= 2 && wall.distance(pts[0]) > 0.0;
+  if (ok) {
+    const Vec2 dir = (pts[0] - pts[1]).normalized();
+    const double towards = -wall.inward * dir[wall.axis];
+    ok = towards > 0.3;
+    if (ok) {
+      const double length = wall.distance(pts[0]) / towards;
+      const auto m = static_cast<long>(std::ceil(length / step));
+      std::vector<Vec2> head, head_n;
+      for (long k = m; k >= 1; --k) {
+        Vec2 x = pts[0] + dir * (length * static_cast<double>(k) / static_cast<double>(m));
+        x[wall.axis] = k == m ? wall.at : x[wall.axis];
+        head.push_back(x);
+        if (nrm != nullptr) head_n.push_back(nrm->front());
+      }
+      pts.insert(pts.begin(), head.begin(), head.end());
+      if (nrm != nullptr) nrm->insert(nrm->begin(), head_n.begin(), head_n.end());
+    }
+  }
+  if (!front) {
+    std::reverse(pts.begin(), pts.end());
+    if (nrm != nullptr) std::reverse(nrm->begin(), nrm->end());
+  }
+  return ok;
+}
+
+// Points at equal steps of about dx along a polyline: a closed one staggered by `stagger` steps, an
+// open one (from wall to wall) without its two ends.
+void ring_points(const std::vector<Vec2>& pts, bool open, double dx, double stagger, std::vector<Vec2>& out) {
   std::vector<double> s;
-  const double length = arc_lengths(pts, s);
-  const long count = std::max<long>(3, std::lround(length / dx));
+  const double length = arc_lengths(pts, open, s);
+  const long count = std::max<long>(open ? 2 : 3, std::lround(length / dx));
   std::size_t seg = 0;
   const std::size_t m = pts.size();
-  for (long i = 0; i < count; ++i) {
-    const double target = length * (static_cast<double>(i) + stagger) / static_cast<double>(count);
+  for (long i = open ? 1 : 0; i < count; ++i) {
+    const double target = length * (static_cast<double>(i) + (open ? 0.0 : stagger)) / static_cast<double>(count);
     while (seg + 1 < m && s[seg + 1] <= target) ++seg;
     const Vec2& a = pts[seg];
     const Vec2& b = pts[(seg + 1) % m];
     const double len = (seg + 1 < m ? s[seg + 1] : length) - s[seg];
-    const double f = len > 0.0 ? (target - s[seg]) / len : 0.0;
+    const double f = len > 0.0 ? std::min(1.0, (target - s[seg]) / len) : 0.0;
     out.push_back(a + f * (b - a));
   }
 }
 
 struct Curve {
-  std::vector<Vec2> fine;    // smoothed closed curve at spacing ~dx / 4 (unwrapped coordinates)
-  std::vector<Vec2> normal;  // unit normal at each fine point, towards phase 1
-  Vec2 lo, hi;               // bounding box of `fine`
-  int inside_phase = 0;      // the phase enclosed by the curve
-  int rings[2] = {0, 0};     // rings on the phase-0 (-normal) and phase-1 (+normal) sides
+  bool open = false;
+  std::vector<Vec2> fine;     // smoothed curve at spacing ~dx / 4 (unwrapped coordinates)
+  std::vector<Vec2> normal;   // unit normal at each fine point, towards phase 1
+  std::vector<Vec2> polygon;  // closed: fine; open: fine closed along the domain's boundary
+  std::vector<int> end_wall;  // open: the walls at the front and the back
+  Vec2 lo, hi;                // bounding box of `fine`
+  int inside_phase = 0;       // the phase enclosed by `polygon`
 };
 
 bool inside_polygon(const std::vector<Vec2>& poly, const Vec2& x) {
@@ -188,6 +264,20 @@ bool inside_polygon(const std::vector<Vec2>& poly, const Vec2& x) {
     }
   }
   return in;
+}
+
+// Position along the boundary of the box [min, max], counter-clockwise from min.
+double perimeter_position(const Domain& domain, const Vec2& x) {
+  const Vec2 l = domain.length();
+  const Vec2 d = x - domain.min;
+  const double to[4] = {std::abs(d.y()), std::abs(l.x() - d.x()), std::abs(l.y() - d.y()), std::abs(d.x())};
+  const int side = static_cast<int>(std::min_element(to, to + 4) - to);
+  switch (side) {
+    case 0: return d.x();
+    case 1: return l.x() + d.y();
+    case 2: return l.x() + l.y() + (l.x() - d.x());
+    default: return 2.0 * l.x() + l.y() + (l.y() - d.y());
+  }
 }
 
 std::string point_text(const Vec2& x) {
@@ -209,80 +299,127 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     rep.skipped = std::move(why);
     return rep;
   };
+  const std::vector<Wall> walls = walls_of(domain);
+  const bool boxed = walls.size() == 4;  // open curves are closed along the box's sides
 
-  // 1. Chains of interface particles.
+  // 1. Chains of interface particles: first the open ones, from an interface particle next to a
+  //    wall whose tangent leads away from it, then the closed ones.
   std::vector<std::int64_t> iface;
   for (std::int64_t i = 0; i < n; ++i) {
     if (flagged.kind[i] == Kind::fluid && flagged.is_interface(i) && normal[i].squaredNorm() > 0.0) iface.push_back(i);
   }
   const std::size_t m = iface.size();
   std::vector<std::uint8_t> used(m, 0);
-  std::vector<std::vector<Vec2>> chains;
-  std::vector<std::vector<Vec2>> chain_normals;
+  struct Chain {
+    std::vector<Vec2> pts, nrm;
+    bool open = false;
+  };
+  std::vector<Chain> chains;
   const double reach = 4.0 * dx;
-  for (std::size_t start = 0; start < m; ++start) {
-    if (used[start] != 0) continue;
-    std::vector<Vec2> pts{flagged.position[iface[start]]};
-    std::vector<Vec2> nrm{normal[iface[start]]};
-    used[start] = 1;
-    std::size_t cur = start;
-    bool closed = false;
-    for (std::size_t guard = 0; guard <= m && !closed; ++guard) {
-      const Vec2& xc = flagged.position[iface[cur]];
-      const Vec2& nc = normal[iface[cur]];
-      // Ahead: along the tangent of the particle's normal and the direction the chain came from
-      // (the fitted normal of a particle at a corner can be off by tens of degrees).
-      Vec2 t = rot_ccw(nc);
-      if (pts.size() >= 2) {
-        const Vec2 came = pts.back() - pts[pts.size() - 2];
-        if (came.norm() > 0.0) t = (t + came.normalized()).normalized();
-      }
-      std::size_t best = m;
-      double best_r = std::numeric_limits<double>::infinity();
-      for (std::size_t j = 0; j < m; ++j) {
-        if (used[j] != 0 && !(j == start && pts.size() >= 4)) continue;
-        const Vec2 d = domain.delta(xc, flagged.position[iface[j]]);
-        const double r = d.norm();
-        if (!(r > 0.0) || r > reach || d.dot(t) <= 0.2 * r || normal[iface[j]].dot(nc) <= -0.5) continue;
-        if (r < best_r) {
-          best_r = r;
-          best = j;
-        }
-      }
-      if (best == m) {
-        return skip("an interface curve does not close (it stops at " + point_text(xc) +
-                    "; interfaces that meet a wall are not remeshed)");
-      }
-      const Vec2 next = pts.back() + domain.delta(xc, flagged.position[iface[best]]);
-      if (best == start) {
-        if ((next - pts.front()).norm() > dx) return skip("an interface curve wraps around a periodic axis");
-        closed = true;
-      } else {
-        used[best] = 1;
-        pts.push_back(next);
-        nrm.push_back(normal[iface[best]]);
-        cur = best;
-      }
-    }
-    if (!closed) return skip("an interface curve does not close");
-    if (pts.size() < 8) return skip("an interface curve has fewer than 8 particles");
-    // Interface particles beside the chain (bunched ones it stepped over) belong to it.
+  const double near_wall = 3.0 * dx;
+  const auto wall_start = [&]() {
+    std::size_t best = m;
+    double best_d = std::numeric_limits<double>::infinity();
     for (std::size_t j = 0; j < m; ++j) {
       if (used[j] != 0) continue;
-      for (const Vec2& x : pts) {
-        if (domain.delta(x, flagged.position[iface[j]]).norm() < 2.0 * dx) {
-          used[j] = 1;
-          break;
-        }
+      const Vec2& x = flagged.position[iface[j]];
+      double d = 0.0;
+      const int w = nearest_wall(walls, x, d);
+      if (w < 0 || d > near_wall) continue;
+      const Vec2 t = rot_ccw(normal[iface[j]]);
+      if (walls[w].inward * t[walls[w].axis] <= 0.0) continue;
+      if (d < best_d) {
+        best_d = d;
+        best = j;
       }
     }
-    chains.push_back(std::move(pts));
-    chain_normals.push_back(std::move(nrm));
+    return best;
+  };
+  for (int pass = 0; pass < 2; ++pass) {
+    for (;;) {
+      std::size_t start = m;
+      if (pass == 0) {
+        start = wall_start();
+      } else {
+        for (std::size_t j = 0; j < m && start == m; ++j) {
+          if (used[j] == 0) start = j;
+        }
+      }
+      if (start == m) break;
+      Chain chain;
+      chain.open = pass == 0;
+      chain.pts.push_back(flagged.position[iface[start]]);
+      chain.nrm.push_back(normal[iface[start]]);
+      used[start] = 1;
+      std::size_t cur = start;
+      bool ended = false, fragment = false;
+      for (std::size_t guard = 0; guard <= m && !ended && !fragment; ++guard) {
+        const Vec2& xc = flagged.position[iface[cur]];
+        const Vec2& nc = normal[iface[cur]];
+        // Ahead: along the tangent of the particle's normal and the direction the chain came from
+        // (the fitted normal of a particle at a corner can be off by tens of degrees).
+        Vec2 t = rot_ccw(nc);
+        if (chain.pts.size() >= 2) {
+          const Vec2 came = chain.pts.back() - chain.pts[chain.pts.size() - 2];
+          if (came.norm() > 0.0) t = (t + came.normalized()).normalized();
+        }
+        std::size_t best = m;
+        double best_r = std::numeric_limits<double>::infinity();
+        for (std::size_t j = 0; j < m; ++j) {
+          if (used[j] != 0 && !(!chain.open && j == start && chain.pts.size() >= 4)) continue;
+          const Vec2 d = domain.delta(xc, flagged.position[iface[j]]);
+          const double r = d.norm();
+          if (!(r > 0.0) || r > reach || d.dot(t) <= 0.2 * r || normal[iface[j]].dot(nc) <= -0.5) continue;
+          if (r < best_r) {
+            best_r = r;
+            best = j;
+          }
+        }
+        if (best == m) {
+          double d = 0.0;
+          nearest_wall(walls, xc, d);
+          if (chain.open && d <= near_wall && chain.pts.size() >= 8) {
+            ended = true;
+            break;
+          }
+          if (d <= near_wall && chain.pts.size() < 8) {
+            fragment = true;  // a few interface particles left at a contact line
+            break;
+          }
+          return skip("an interface curve does not close (it stops at " + point_text(xc) + ")");
+        }
+        const Vec2 next = chain.pts.back() + domain.delta(xc, flagged.position[iface[best]]);
+        if (best == start) {
+          if ((next - chain.pts.front()).norm() > dx) return skip("an interface curve wraps around a periodic axis");
+          ended = true;
+        } else {
+          used[best] = 1;
+          chain.pts.push_back(next);
+          chain.nrm.push_back(normal[iface[best]]);
+          cur = best;
+        }
+      }
+      if (fragment) continue;  // its particles stay marked as used
+      if (!ended) return skip("an interface curve does not close");
+      if (chain.pts.size() < 8) return skip("an interface curve has fewer than 8 particles");
+      if (chain.open && !boxed) return skip("an interface meets a wall in a periodic domain");
+      // Interface particles beside the chain (bunched ones it stepped over) belong to it.
+      for (std::size_t j = 0; j < m; ++j) {
+        if (used[j] != 0) continue;
+        for (const Vec2& x : chain.pts) {
+          if (domain.delta(x, flagged.position[iface[j]]).norm() < 2.0 * dx) {
+            used[j] = 1;
+            break;
+          }
+        }
+      }
+      chains.push_back(std::move(chain));
+    }
   }
   if (chains.empty()) return skip("no interface particles");
   rep.curves = static_cast<int>(chains.size());
 
-  // 2. Smoothed curves, 3. rings.
+  // 2. Smoothed curves (open ones continued to their walls).
   const double band = (kRings + 0.5) * dx;
   const Vec2 length = domain.length();
   std::vector<Curve> curves(chains.size());
@@ -290,58 +427,47 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   std::vector<std::uint8_t> new_phase;
   std::vector<std::uint8_t> new_layer;
   for (std::size_t c = 0; c < chains.size(); ++c) {
+    const bool open = chains[c].open;
+    Curve& cv = curves[c];
+    cv.open = open;
     std::vector<CurveFit> coarse, fine;
-    if (!resample(chains[c], dx, 2.0 * dx, coarse)) return skip("an interface curve could not be fitted");
+    if (!resample(chains[c].pts, open, dx, 3.0 * dx, coarse)) return skip("an interface curve could not be fitted");
     std::vector<Vec2> q(coarse.size());
     for (std::size_t k = 0; k < coarse.size(); ++k) q[k] = coarse[k].x;
-    if (!resample(q, 0.25 * dx, 2.0 * dx, fine)) return skip("an interface curve could not be fitted");
-    Curve& cv = curves[c];
+    if (!resample(q, open, 0.25 * dx, 3.0 * dx, fine)) return skip("an interface curve could not be fitted");
     cv.fine.resize(fine.size());
     cv.normal.resize(fine.size());
-    // kappa_n: curvature with its centre on the +normal side positive; an offset at distance d
-    // along the normal scales the curve's length by 1 - d kappa_n.
-    std::vector<double> kappa_n(fine.size());
-    double orientation = 0.0;
     for (std::size_t k = 0; k < fine.size(); ++k) {
       const double speed = fine[k].d1.norm();
       if (!(speed > 0.0)) return skip("an interface curve could not be fitted");
       const Vec2 t = fine[k].d1 / speed;
       cv.fine[k] = fine[k].x;
       cv.normal[k] = rot_cw(t);
-      kappa_n[k] = (fine[k].d2 - fine[k].d2.dot(t) * t).dot(cv.normal[k]) / (speed * speed);
     }
-    for (std::size_t k = 0; k < chains[c].size(); ++k) {
+    double orientation = 0.0;
+    for (std::size_t k = 0; k < chains[c].pts.size(); ++k) {
       std::size_t near = 0;
       double best = std::numeric_limits<double>::infinity();
       for (std::size_t f = 0; f < cv.fine.size(); ++f) {
-        const double d2 = (cv.fine[f] - chains[c][k]).squaredNorm();
+        const double d2 = (cv.fine[f] - chains[c].pts[k]).squaredNorm();
         if (d2 < best) {
           best = d2;
           near = f;
         }
       }
-      orientation += cv.normal[near].dot(chain_normals[c][k]);
+      orientation += cv.normal[near].dot(chains[c].nrm[k]);
     }
     if (!(orientation > 0.0)) return skip("an interface curve's normals disagree with the particles'");
-    // Rings on each side as far as the offsets keep at least half the curve's length everywhere
-    // (towards a centre of curvature they shrink): the band is narrower there.
-    for (int side = 0; side < 2; ++side) {
-      const double sign = side == 0 ? -1.0 : 1.0;
-      int count = 0;
-      while (count < kRings) {
-        const double d = sign * (count + 1) * dx;
-        bool fits = true;
-        for (double kn : kappa_n) fits = fits && 1.0 - d * kn >= (count == 0 ? 0.25 : 0.5);
-        if (!fits) break;
-        ++count;
+    if (open) {
+      // Continued along the end tangents to the walls the chain started and ended at.
+      double d = 0.0;
+      const int w0 = nearest_wall(walls, cv.fine.front(), d);
+      const int w1 = nearest_wall(walls, cv.fine.back(), d);
+      if (!end_on_wall(cv.fine, &cv.normal, true, walls[w0], 0.25 * dx) ||
+          !end_on_wall(cv.fine, &cv.normal, false, walls[w1], 0.25 * dx)) {
+        return skip("an interface meets a wall at a grazing angle");
       }
-      if (count == 0) {
-        return skip("the interface curves too tightly for a ring of particles on each side (kappa up to " +
-                    std::to_string(*std::max_element(kappa_n.begin(), kappa_n.end(), [](double a, double b) {
-                      return std::abs(a) < std::abs(b);
-                    })) + ")");
-      }
-      cv.rings[side] = count;
+      cv.end_wall = {w0, w1};
     }
     cv.lo = cv.hi = cv.fine.front();
     for (const Vec2& x : cv.fine) {
@@ -350,33 +476,36 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     }
     for (int a = 0; a < 2; ++a) {
       const bool periodic = a == 0 ? domain.periodic_x : domain.periodic_y;
-      if (periodic) {
-        if (cv.hi[a] - cv.lo[a] + 2.0 * band > 0.5 * length[a]) return skip("an interface curve spans half a period");
-      } else if (cv.lo[a] - (kRings + 1.5) * dx < domain.min[a] || cv.hi[a] + (kRings + 1.5) * dx > domain.max[a]) {
-        return skip("an interface curve comes within 4.5 spacings of a wall");
+      if (periodic && cv.hi[a] - cv.lo[a] + 2.0 * band > 0.5 * length[a]) {
+        return skip("an interface curve spans half a period");
       }
     }
-    const Vec2 probe = cv.fine.front() + dx * cv.normal.front();
-    cv.inside_phase = inside_polygon(cv.fine, probe) ? 1 : 0;
-    for (int ring = -cv.rings[0]; ring <= cv.rings[1]; ++ring) {
-      std::vector<Vec2> offset(cv.fine.size());
-      for (std::size_t k = 0; k < offset.size(); ++k) offset[k] = cv.fine[k] + ring * dx * cv.normal[k];
-      const std::size_t first = new_x.size();
-      ring_points(offset, dx, (ring & 1) != 0 ? 0.5 : 0.0, new_x);
-      for (std::size_t k = first; k < new_x.size(); ++k) {
-        new_x[k] = domain.wrap(new_x[k]);
-        new_phase.push_back(static_cast<std::uint8_t>(ring < 0 ? 0 : (ring > 0 ? 1 : layer_phase)));
-        new_layer.push_back(ring == 0 ? 1 : 0);
+    cv.polygon = cv.fine;
+    if (open) {
+      // Closed along the box's sides, counter-clockwise from the back end to the front end.
+      const double perimeter = 2.0 * (length.x() + length.y());
+      const double from = perimeter_position(domain, cv.fine.back());
+      double to = perimeter_position(domain, cv.fine.front());
+      if (to <= from) to += perimeter;
+      const double corner_at[4] = {length.x(), length.x() + length.y(), 2.0 * length.x() + length.y(), perimeter};
+      const Vec2 corner[4] = {Vec2(domain.max.x(), domain.min.y()), domain.max, Vec2(domain.min.x(), domain.max.y()),
+                              domain.min};
+      for (int lap = 0; lap < 2; ++lap) {
+        for (int k = 0; k < 4; ++k) {
+          const double at = corner_at[k] + lap * perimeter;
+          if (at > from && at < to) cv.polygon.push_back(corner[k]);
+        }
       }
     }
+    const Vec2 probe = cv.fine[cv.fine.size() / 2] + dx * cv.normal[cv.fine.size() / 2];
+    cv.inside_phase = inside_polygon(cv.polygon, probe) ? 1 : 0;
   }
-  // Distance to the nearest curve, the phase of that side, and that side's band.
-  const auto classify = [&](const Vec2& x, double& dist, double& side_band) {
+  // Distance to the nearest curve and the phase of that side.
+  const auto classify = [&](const Vec2& x, double& dist) {
     dist = std::numeric_limits<double>::infinity();
     int phase = -1;
     for (const Curve& cv : curves) {
       const Vec2 xl = cv.fine.front() + domain.delta(cv.fine.front(), x);
-      const bool in = inside_polygon(cv.fine, xl);
       double d = std::numeric_limits<double>::infinity();
       if ((xl.array() >= (cv.lo.array() - band)).all() && (xl.array() <= (cv.hi.array() + band)).all()) {
         for (const Vec2& f : cv.fine) d = std::min(d, (f - xl).squaredNorm());
@@ -386,28 +515,95 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       }
       if (d < dist) {
         dist = d;
-        phase = in ? cv.inside_phase : 1 - cv.inside_phase;
-        side_band = (cv.rings[phase] + 0.5) * dx;
+        phase = inside_polygon(cv.polygon, xl) ? cv.inside_phase : 1 - cv.inside_phase;
       }
     }
     return phase;
   };
   for (std::int64_t i = 0; i < n; ++i) {
     if (old.kind[i] != Kind::fluid) continue;
-    double dist = 0.0, side_band = 0.0;
-    const int phase = classify(old.position[i], dist, side_band);
+    double dist = 0.0;
+    const int phase = classify(old.position[i], dist);
     if (dist > band + 1.5 * dx && phase != old.phase[i]) {
       return skip("the fluid-" + std::to_string(old.phase[i]) + " particle at " + point_text(old.position[i]) +
                   " lies on the other side of the interface curves (an interface that was not chained)");
     }
   }
-  for (const Vec2& x : fluid_lattice(spec)) {
-    double dist = 0.0, side_band = 0.0;
-    const int phase = classify(x, dist, side_band);
-    if (dist < side_band) continue;
-    new_x.push_back(x);
+  // 3. The layout: candidates in order of priority (the interface rows, then the rings outwards,
+  //    then the lattice), each kept only where it fits. Accepted points are binned in cells of dx.
+  const Vec2 grid_lo = domain.min - Vec2::Constant(dx);
+  const auto grid_n = (length / dx).array().ceil().cast<long>() + 3;
+  std::vector<std::vector<std::int32_t>> grid(static_cast<std::size_t>(grid_n.x() * grid_n.y()));
+  const auto cell_of = [&](const Vec2& x) {
+    const Vec2 w = domain.wrap(x);
+    const long i = std::clamp(static_cast<long>((w.x() - grid_lo.x()) / dx), 0L, grid_n.x() - 1);
+    const long j = std::clamp(static_cast<long>((w.y() - grid_lo.y()) / dx), 0L, grid_n.y() - 1);
+    return std::pair<long, long>{i, j};
+  };
+  // Distance from x to the nearest accepted point, up to `radius` (<= dx; infinity beyond).
+  const auto nearest_accepted = [&](const Vec2& x, double radius) {
+    const auto [ci, cj] = cell_of(x);
+    double best = std::numeric_limits<double>::infinity();
+    for (long j = cj - 1; j <= cj + 1; ++j) {
+      for (long i = ci - 1; i <= ci + 1; ++i) {
+        long ii = i, jj = j;
+        if (domain.periodic_x) ii = (ii % grid_n.x() + grid_n.x()) % grid_n.x();
+        if (domain.periodic_y) jj = (jj % grid_n.y() + grid_n.y()) % grid_n.y();
+        if (ii < 0 || jj < 0 || ii >= grid_n.x() || jj >= grid_n.y()) continue;
+        for (std::int32_t k : grid[static_cast<std::size_t>(jj * grid_n.x() + ii)]) {
+          const double d = domain.delta(x, new_x[static_cast<std::size_t>(k)]).norm();
+          if (d < radius) best = std::min(best, d);
+        }
+      }
+    }
+    return best;
+  };
+  const auto accept = [&](const Vec2& x, int phase, bool layer) {
+    const auto [i, j] = cell_of(x);
+    grid[static_cast<std::size_t>(j * grid_n.x() + i)].push_back(static_cast<std::int32_t>(new_x.size()));
+    new_x.push_back(domain.wrap(x));
     new_phase.push_back(static_cast<std::uint8_t>(phase));
-    new_layer.push_back(0);
+    new_layer.push_back(layer ? 1 : 0);
+  };
+  // A ring point is kept when it is as far from every curve as its ring is (where an offset folds
+  // over, towards a centre of curvature tighter than the ring, it comes nearer to another part
+  // of the curve), lies on its ring's side, is at least 0.75 dx from walls and 0.55 dx from the
+  // points kept before it.
+  for (int level = 0; level <= kRings; ++level) {
+    for (const Curve& cv : curves) {
+      for (int ring : {-level, level}) {
+        if (level == 0 && ring > 0) continue;
+        const int phase = ring < 0 ? 0 : (ring > 0 ? 1 : layer_phase);
+        std::vector<Vec2> offset(cv.fine.size());
+        for (std::size_t k = 0; k < offset.size(); ++k) offset[k] = cv.fine[k] + ring * dx * cv.normal[k];
+        if (cv.open && ring != 0 &&
+            (!end_on_wall(offset, nullptr, true, walls[cv.end_wall[0]], 0.25 * dx) ||
+             !end_on_wall(offset, nullptr, false, walls[cv.end_wall[1]], 0.25 * dx))) {
+          continue;  // the offset meets its wall at a grazing angle: no ring
+        }
+        std::vector<Vec2> pts;
+        ring_points(offset, cv.open, dx, (ring & 1) != 0 ? 0.5 : 0.0, pts);
+        for (const Vec2& x : pts) {
+          double wall_d = 0.0;
+          nearest_wall(walls, x, wall_d);
+          if (wall_d < 0.75 * dx) continue;
+          if (ring != 0) {
+            double dist = 0.0;
+            if (classify(x, dist) != phase || dist < (std::abs(ring) - 0.4) * dx) continue;
+          }
+          if (nearest_accepted(x, 0.55 * dx) < 0.55 * dx) continue;
+          accept(x, phase, ring == 0);
+        }
+      }
+    }
+  }
+  // The lattice beyond the band, and within it where the rings left a hole (no point within
+  // 0.8 dx; inside intact rings every point is within 0.71 dx of one).
+  for (const Vec2& x : fluid_lattice(spec)) {
+    double dist = 0.0;
+    const int phase = classify(x, dist);
+    if (dist < band && (dist < dx || nearest_accepted(x, 0.8 * dx) < 0.8 * dx)) continue;
+    accept(x, phase, false);
   }
 
   // 4. Interpolation, per phase, from that phase's particles, the interface particles and walls.

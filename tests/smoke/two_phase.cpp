@@ -165,8 +165,9 @@ TEST(RayleighTaylor, CoarseRunsToTimeOneWithConvergingTips) {
     cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("rayleigh-taylor")) << " --out " << q(tmp / "run")
         << " --quiet --threads 2 --set particles.spacing=" << dx
         << " --set time.end=1.0 --set output.snapshot_interval=0.5";
-    // (20 x 40 is too coarse for the criterion: its spike tip at t = 1 is 0.709 against 0.773 at
-    // 30 x 60 and 0.760 at 60 x 120.)
+    // Measured with the manifest's remeshing every 5 steps, spike / bubble tips at t = 1: 20 x 40
+    // 0.771 / 1.220, 30 x 60 0.772 / 1.250, 40 x 80 0.778 / 1.223, 60 x 120 0.778 / 1.223 (without
+    // remeshing 20 x 40 gave 0.709 against 0.773 at 30 x 60 and 0.760 at 60 x 120).
     run_ok(cmd.str());
     const Csv e = parse_csv(run_ok(q(bin("mlpgr-postproc")) + " extremes " + q(tmp / "run")));
     ASSERT_EQ(e.rows.size(), 3u);

@@ -2,8 +2,9 @@
 // Checked against what the construction promises, worked out independently of the code: the new
 // interface row lies on the old interface curve and is evenly spaced, no two particles come closer
 // than the conforming layout allows, the enclosed phase keeps its volume, quadratic fields are
-// interpolated exactly (quadratic MLS reproduces them), walls and dummies are untouched, and an
-// interface that meets a wall leaves the state unchanged.
+// interpolated exactly (quadratic MLS reproduces them), walls and dummies are untouched; a flat
+// interface between walls on the lattice is a fixed point, and an interface that wraps around a
+// periodic axis leaves the state unchanged.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -183,11 +184,57 @@ TEST(RemeshInterface, ConformingRingsOnTheInterfaceWithExactQuadraticFields) {
   EXPECT_LT(worst_p, 1e-9);
 }
 
-TEST(RemeshInterface, AnInterfaceThatMeetsAWallLeavesTheStateAlone) {
-  // A flat layer across a closed box: its interface row ends at the side walls, so it is not a
-  // closed curve and nothing is remeshed.
+// A flat layer between the side walls of a closed box, on the lattice: an open interface, from wall
+// to wall. The remeshed layout of a straight interface on lattice rows is that lattice again (rows
+// at the interface row's height + k dx, points at k dx from the left wall), so the remeshing must
+// give back the same positions and phases, with the fields interpolated exactly.
+TEST(RemeshInterface, AFlatLayerBetweenWallsIsAFixedPoint) {
   const double dx = 1.0 / 20.0;
   CaseSpec spec = bubble_case(dx);
+  spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {0, mlpgr::BoxRegion{Vec2(0.0, 0.5), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::lattice;
+  mlpgr::State state = mlpgr::Simulation::initial_state(spec);
+  mlpgr::ParticleSet& p0 = state.particles;
+  for (std::size_t i = 0; i < p0.size(); ++i) {
+    p0.velocity[i] = velocity_field(p0.position[i]);
+    p0.pressure[i] = pressure_field(p0.position[i], p0.phase[i]);
+    p0.pressure_other[i] = p0.is_interface(i) ? pressure_field(p0.position[i], 1 - p0.phase[i]) : 0.0;
+  }
+  const mlpgr::State before = state;
+  mlpgr::ParticleSet flagged = state.particles;
+  mlpgr::InterfaceGeometry geometry;
+  identify(flagged, spec, geometry);
+  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  ASSERT_TRUE(rep.done) << rep.skipped;
+  EXPECT_EQ(rep.curves, 1);
+  const mlpgr::ParticleSet& p = state.particles;
+  ASSERT_EQ(rep.fluid_after, rep.fluid_before);
+  // Every old fluid particle has a new one at its place, of its phase.
+  int matched = 0;
+  double worst_u = 0.0;
+  for (std::size_t i = 0; i < before.particles.size(); ++i) {
+    if (before.particles.kind[i] != Kind::fluid) continue;
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      if (p.kind[j] != Kind::fluid || (p.position[j] - before.particles.position[i]).norm() > 1e-9 * dx) continue;
+      ++matched;
+      EXPECT_EQ(p.phase[j], before.particles.phase[i]) << "at (" << p.position[j].x() << ", " << p.position[j].y() << ")";
+      EXPECT_EQ(p.is_interface(j), before.particles.is_interface(i));
+      worst_u = std::max(worst_u, (p.velocity[j] - velocity_field(p.position[j])).norm());
+      worst_u = std::max(worst_u, std::abs(p.pressure[j] - pressure_field(p.position[j], p.phase[j])));
+      break;
+    }
+  }
+  EXPECT_EQ(matched, rep.fluid_before);
+  EXPECT_LT(worst_u, 1e-9);
+}
+
+// The capillary wave's interface wraps around the periodic axis: it is left alone.
+TEST(RemeshInterface, AnInterfaceAroundAPeriodicAxisLeavesTheStateAlone) {
+  const double dx = 1.0 / 20.0;
+  CaseSpec spec = bubble_case(dx);
+  spec.boundaries = {BoundaryType::periodic, BoundaryType::periodic, BoundaryType::slip, BoundaryType::slip};
+  spec.domain.periodic_x = true;
   spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
                {0, mlpgr::BoxRegion{Vec2(0.0, 0.5), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt}};
   spec.layout = mlpgr::ParticleLayout::lattice;
@@ -198,7 +245,7 @@ TEST(RemeshInterface, AnInterfaceThatMeetsAWallLeavesTheStateAlone) {
   identify(flagged, spec, geometry);
   const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
   EXPECT_FALSE(rep.done);
-  EXPECT_NE(rep.skipped.find("does not close"), std::string::npos) << rep.skipped;
+  EXPECT_NE(rep.skipped.find("wraps around a periodic axis"), std::string::npos) << rep.skipped;
   EXPECT_EQ(state.particles.position, before.particles.position);
   EXPECT_EQ(state.particles.id, before.particles.id);
 }

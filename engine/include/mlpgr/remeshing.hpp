@@ -30,24 +30,34 @@ struct InterfaceRemeshReport {
 /// Two-phase remeshing onto a layout that conforms to the present interface: the two-phase
 /// counterpart of remesh(), with the layout the case builder gives a circle (conforming layout,
 /// case.hpp) built around the interface as it is now.
-///   1. The interface particles (flagged, with normals, in `flagged`) are chained into closed
-///      curves: from each particle to the nearest one ahead along the tangent (within 3 dx, normals
-///      within 90 degrees).
-///   2. Each curve is smoothed and resampled at spacing ~dx: a quadratic least-squares fit of x(s)
-///      and y(s) over +-2 dx of arc length s, twice.
-///   3. Rings: the curve itself (the layer phase) and its offsets at +-1, +-2, +-3 dx along the
-///      normal (phase 1 on the side of the normal, phase 0 on the other), each resampled at spacing
-///      ~dx, odd rings staggered by half a spacing. Beyond 3.5 dx the case's fluid lattice, each
-///      point taking the phase of its side of the nearest curve.
+///   1. The interface particles (flagged, with normals, in `flagged`) are chained into curves: from
+///      each particle to the nearest one ahead (within 4 dx and 78 degrees of the direction between
+///      its tangent and the chain's last step; normals within 120 degrees). Open curves start at an
+///      interface particle within 3 dx of a wall whose tangent leads away from it and end within
+///      3 dx of a wall; the rest must close. Chains of fewer than 8 particles that stop at a wall
+///      (debris at a contact line) are dropped.
+///   2. Each curve is smoothed and resampled: a quadratic least-squares fit of x(s) and y(s) over
+///      +-3 dx of arc length s, at steps of dx, then again at steps of dx / 4. Open curves are
+///      continued along their end tangents to their walls (and must meet them within 73 degrees
+///      of the wall normal).
+///   3. Candidates, in order: the curve at steps of ~dx (the layer phase); its offsets at +-1, +-2,
+///      +-3 dx along the normal (phase 1 on the side of the normal, phase 0 on the other; odd rings
+///      of closed curves staggered by half a step; open rings continued to the walls); the case's
+///      fluid lattice. A ring point is kept when it is as far from every curve as its ring is and
+///      on its ring's side (where an offset folds over, towards a centre of curvature tighter than
+///      the ring, it is not), at least 0.75 dx from walls and 0.55 dx from the points kept before.
+///      A lattice point is kept beyond 3.5 dx of every curve, and within that band where the rings
+///      left a hole (no point within 0.8 dx, at least dx from the curve); it takes the phase of its
+///      side of the nearest curve (point in polygon; open curves are closed along the box's sides).
 ///   4. Velocity, lagged acceleration and pressures (own phase; both at the new interface layer)
 ///      are interpolated by quadratic MLS (support r_s) from the old particles of the same phase,
 ///      the old interface particles (with their pressure of that phase) and the wall particles of
 ///      that phase. `state.particles` must hold the flags of the solve that produced its pressures.
 /// The new fluid particles come first with fresh ids; walls and dummies keep their order and ids.
-/// Nothing is changed (done = false) when an interface curve does not close (it meets a wall or
-/// wraps around a periodic axis), curves more tightly than the band allows (3 dx kappa > 0.6), comes
-/// within 4.5 dx of a wall, when a particle away from every curve lies on the wrong side of it (an
-/// interface that was not chained), or when an MLS interpolation has no donor.
+/// Nothing is changed (done = false) when an interface curve does not close and does not end at
+/// walls, wraps around a periodic axis, meets a wall in a domain that is periodic on one axis, when
+/// a particle away from every curve lies on the wrong side of it (an interface that was not
+/// chained), or when an MLS interpolation has no donor.
 InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const ParticleSet& flagged,
                                        const std::vector<Vec2>& normal, int layer_phase);
 
