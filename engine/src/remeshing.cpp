@@ -379,6 +379,9 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
           double d = 0.0;
           nearest_wall(walls, xc, d);
           if (chain.open && d <= near_wall && chain.pts.size() >= 8) {
+            // A closed curve near a wall (a bubble beside it) is found from the wall too; its end
+            // comes back to its start.
+            if ((chain.pts.back() - chain.pts.front()).norm() < reach) chain.open = false;
             ended = true;
             break;
           }

@@ -229,6 +229,38 @@ TEST(RemeshInterface, AFlatLayerBetweenWallsIsAFixedPoint) {
   EXPECT_LT(worst_u, 1e-9);
 }
 
+// A bubble within 3 dx of the bottom wall is found from the wall as well (its lowest interface
+// particles qualify as the start of an open curve); its chain comes back to its start, so it is a
+// closed curve, and the gas keeps its particle count.
+TEST(RemeshInterface, ABubbleBesideAWallIsAClosedCurve) {
+  const double dx = 1.0 / 40.0;
+  CaseSpec spec = bubble_case(dx);
+  spec.fill = {{1, mlpgr::BoxRegion{Vec2(0.0, 0.0), Vec2(1.0, 1.0)}, Vec2(0.0, 0.0), std::nullopt},
+               {0, mlpgr::CircleRegion{Vec2(0.5, 0.19), 0.12}, Vec2(0.0, 0.0), std::nullopt}};
+  spec.layout = mlpgr::ParticleLayout::lattice;
+  mlpgr::State state = mlpgr::Simulation::initial_state(spec);
+  std::int64_t gas_before = 0, gas_after = 0;
+  double lowest = 1.0;
+  for (std::size_t i = 0; i < state.particles.size(); ++i) {
+    if (state.particles.kind[i] != Kind::fluid) continue;
+    if (state.particles.phase[i] == 0) ++gas_before;
+    if (state.particles.is_interface(i)) lowest = std::min(lowest, state.particles.position[i].y());
+  }
+  ASSERT_LT(lowest, 3.0 * dx);  // the case is what the test is about
+  mlpgr::ParticleSet flagged = state.particles;
+  mlpgr::InterfaceGeometry geometry;
+  identify(flagged, spec, geometry);
+  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  ASSERT_TRUE(rep.done) << rep.skipped;
+  EXPECT_EQ(rep.curves, 1);
+  for (std::size_t i = 0; i < state.particles.size(); ++i) {
+    if (state.particles.kind[i] == Kind::fluid && state.particles.phase[i] == 0) ++gas_after;
+  }
+  std::printf("gas particles %lld -> %lld\n", static_cast<long long>(gas_before), static_cast<long long>(gas_after));
+  // The lattice staircase is smoothed: within the rings' count error of the disc.
+  EXPECT_NEAR(static_cast<double>(gas_after), static_cast<double>(gas_before), 0.05 * static_cast<double>(gas_before));
+}
+
 // The capillary wave's interface wraps around the periodic axis: it is left alone.
 TEST(RemeshInterface, AnInterfaceAroundAPeriodicAxisLeavesTheStateAlone) {
   const double dx = 1.0 / 20.0;
