@@ -23,7 +23,7 @@ void remesh(State& state, const CaseSpec& spec);
 struct InterfaceRemeshReport {
   bool done = false;         ///< false: the state is unchanged and `skipped` says why
   std::string skipped;
-  int curves = 0;            ///< closed interface curves found
+  int curves = 0;            ///< interface curves found (closed, or open from wall to wall)
   std::int64_t fluid_before = 0, fluid_after = 0;
 };
 
