@@ -15,6 +15,23 @@
 
 namespace mlpgr {
 
+namespace {
+
+// Quadratic MLS shape functions phi at x over the donors (points donor_x, sorted into `cells`)
+// within `support`; found holds their indices. False when no donor lies within the support.
+bool donor_shape(const CellList& cells, const std::vector<Vec2>& donor_x, const Domain& domain, const Vec2& x,
+                 double support, std::vector<std::int32_t>& found, std::vector<Vec2>& offsets,
+                 std::vector<double>& phi) {
+  found.clear();
+  cells.query(x, support, -1, found);
+  offsets.resize(found.size());
+  for (std::size_t q = 0; q < found.size(); ++q) offsets[q] = domain.delta(x, donor_x[found[q]]);
+  phi.resize(found.size());
+  return mls_shape(offsets, support, MlsOptions{}, phi).basis != MlsBasis::none;
+}
+
+}  // namespace
+
 void remesh(State& state, const CaseSpec& spec) {
   const ParticleSet& old = state.particles;
   const std::int64_t n = static_cast<std::int64_t>(old.size());
@@ -54,13 +71,7 @@ void remesh(State& state, const CaseSpec& spec) {
 #pragma omp for schedule(static)
     for (std::int64_t k = 0; k < m; ++k) {
       const Vec2& x = lattice[k];
-      found.clear();
-      cells.query(x, support, -1, found);
-      offsets.resize(found.size());
-      for (std::size_t q = 0; q < found.size(); ++q) offsets[q] = spec.domain.delta(x, donor_position[found[q]]);
-      phi.resize(found.size());
-      const MlsReport rep = mls_shape(offsets, support, MlsOptions{}, phi);
-      if (rep.basis == MlsBasis::none) {
+      if (!donor_shape(cells, donor_position, spec.domain, x, support, found, offsets, phi)) {
 #pragma omp atomic write
         failed = true;
         continue;
@@ -574,8 +585,8 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   // points kept before it.
   for (int level = 0; level <= kRings; ++level) {
     for (const Curve& cv : curves) {
-      for (int ring : {-level, level}) {
-        if (level == 0 && ring > 0) continue;
+      for (int side = 0; side < (level == 0 ? 1 : 2); ++side) {  // the curve itself once
+        const int ring = side == 0 ? -level : level;
         const int phase = ring < 0 ? 0 : (ring > 0 ? 1 : layer_phase);
         std::vector<Vec2> offset(cv.fine.size());
         for (std::size_t k = 0; k < offset.size(); ++k) offset[k] = cv.fine[k] + ring * dx * cv.normal[k];
@@ -637,12 +648,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     std::vector<Vec2> offsets;
     std::vector<double> phi;
     const auto shape = [&](const Vec2& x, int a) {
-      found.clear();
-      cells[a].query(x, support, -1, found);
-      offsets.resize(found.size());
-      for (std::size_t q = 0; q < found.size(); ++q) offsets[q] = domain.delta(x, donor_x[a][found[q]]);
-      phi.resize(found.size());
-      return mls_shape(offsets, support, MlsOptions{}, phi).basis != MlsBasis::none;
+      return donor_shape(cells[a], donor_x[a], domain, x, support, found, offsets, phi);
     };
     const auto own = [&](std::int64_t j, int a) { return old.phase[j] == a; };
 #pragma omp for schedule(static)

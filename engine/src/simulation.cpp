@@ -894,15 +894,15 @@ void Simulation::remesh_two_phase(StepReport& rep) {
   // state keeps the flags of the solve that gave its pressures, which the interpolation needs.
   const Domain& domain = spec_.domain;
   const double dx = spec_.spacing;
+  const int layer = interface_layer_phase(spec_.fluids);
   ParticleSet cur = state_.particles;
   const NeighbourList nb =
       find_neighbours(cur.position, domain, (spec_.method.support_radius + spec_.method.subdomain_radius) * dx);
   identify_interface(cur, domain, nb, spec_.fluids, dx, spec_.method.interface_radius * dx,
-                     spec_.method.interface_threshold, interface_layer_phase(spec_.fluids));
+                     spec_.method.interface_threshold, layer);
   const InterfaceGeometry geometry = interface_geometry(cur, domain, nb, spec_.method.curvature_radius * dx,
                                                         spec_.method.curvature_smoothing * dx);
-  const InterfaceRemeshReport r =
-      remesh_interface(state_, spec_, cur, geometry.normal, interface_layer_phase(spec_.fluids));
+  const InterfaceRemeshReport r = remesh_interface(state_, spec_, cur, geometry.normal, layer);
   if (r.done) {
     setup_walls();
     rep.remeshed = 1;

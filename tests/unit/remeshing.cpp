@@ -58,6 +58,14 @@ void identify(mlpgr::ParticleSet& p, const CaseSpec& spec, mlpgr::InterfaceGeome
   geometry = mlpgr::interface_geometry(p, spec.domain, nb, spec.method.curvature_radius * dx);
 }
 
+// remesh_interface with the flags and normals the simulation would pass (layer phase 1, the liquid).
+mlpgr::InterfaceRemeshReport remesh_as_simulated(mlpgr::State& state, const CaseSpec& spec) {
+  mlpgr::ParticleSet flagged = state.particles;
+  mlpgr::InterfaceGeometry geometry;
+  identify(flagged, spec, geometry);
+  return mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+}
+
 // A state with the fields set and the fluid particles disordered the way a flow leaves them: the
 // interface row bunched along the circle (tangential moves up to 0.3 dx), the rest jittered.
 mlpgr::State disordered_state(const CaseSpec& spec) {
@@ -100,10 +108,7 @@ TEST(RemeshInterface, ConformingRingsOnTheInterfaceWithExactQuadraticFields) {
   const CaseSpec spec = bubble_case(dx);
   mlpgr::State state = disordered_state(spec);
   const mlpgr::State before = state;
-  mlpgr::ParticleSet flagged = state.particles;
-  mlpgr::InterfaceGeometry geometry;
-  identify(flagged, spec, geometry);
-  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  const auto rep = remesh_as_simulated(state, spec);
   ASSERT_TRUE(rep.done) << rep.skipped;
   EXPECT_EQ(rep.curves, 1);
   const mlpgr::ParticleSet& p = state.particles;
@@ -202,10 +207,7 @@ TEST(RemeshInterface, AFlatLayerBetweenWallsIsAFixedPoint) {
     p0.pressure_other[i] = p0.is_interface(i) ? pressure_field(p0.position[i], 1 - p0.phase[i]) : 0.0;
   }
   const mlpgr::State before = state;
-  mlpgr::ParticleSet flagged = state.particles;
-  mlpgr::InterfaceGeometry geometry;
-  identify(flagged, spec, geometry);
-  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  const auto rep = remesh_as_simulated(state, spec);
   ASSERT_TRUE(rep.done) << rep.skipped;
   EXPECT_EQ(rep.curves, 1);
   const mlpgr::ParticleSet& p = state.particles;
@@ -247,10 +249,7 @@ TEST(RemeshInterface, ABubbleBesideAWallIsAClosedCurve) {
     if (state.particles.is_interface(i)) lowest = std::min(lowest, state.particles.position[i].y());
   }
   ASSERT_LT(lowest, 3.0 * dx);  // the case is what the test is about
-  mlpgr::ParticleSet flagged = state.particles;
-  mlpgr::InterfaceGeometry geometry;
-  identify(flagged, spec, geometry);
-  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  const auto rep = remesh_as_simulated(state, spec);
   ASSERT_TRUE(rep.done) << rep.skipped;
   EXPECT_EQ(rep.curves, 1);
   for (std::size_t i = 0; i < state.particles.size(); ++i) {
@@ -272,10 +271,7 @@ TEST(RemeshInterface, AnInterfaceAroundAPeriodicAxisLeavesTheStateAlone) {
   spec.layout = mlpgr::ParticleLayout::lattice;
   mlpgr::State state = mlpgr::Simulation::initial_state(spec);
   const mlpgr::State before = state;
-  mlpgr::ParticleSet flagged = state.particles;
-  mlpgr::InterfaceGeometry geometry;
-  identify(flagged, spec, geometry);
-  const auto rep = mlpgr::remesh_interface(state, spec, flagged, geometry.normal, 1);
+  const auto rep = remesh_as_simulated(state, spec);
   EXPECT_FALSE(rep.done);
   EXPECT_NE(rep.skipped.find("wraps around a periodic axis"), std::string::npos) << rep.skipped;
   EXPECT_EQ(state.particles.position, before.particles.position);
