@@ -8,4 +8,4 @@ endforeach()
 # bench_solve captures the pressure system of a step by wrapping the engine's solve_linear
 # (mangled name: mlpgr::solve_linear(SparseMatrix&, VectorXd&, VectorXd&, const SolverOptions&)).
 target_link_options(bench_solve PRIVATE
-  "LINKER:--wrap=_ZN5mlpgr12solve_linearERN5Eigen12SparseMatrixIdLi1ElEERNS0_6MatrixIdLin1ELi1ELi0ELin1ELi1EEES6_RKNS_13SolverOptionsE")
+  "LINKER:--wrap=_ZN5mlpgr12solve_linearERN5Eigen12SparseMatrixIdLi1EiEERNS0_6MatrixIdLin1ELi1ELi0ELin1ELi1EEES6_RKNS_13SolverOptionsE")

@@ -32,7 +32,7 @@ System* capture_into = nullptr;  ///< set while the step whose system is wanted 
 
 // mlpgr::solve_linear(SparseMatrix&, VectorXd&, VectorXd&, const SolverOptions&), mangled: the
 // linker sends the engine's (and this file's) calls to __wrap_..., and __real_... is the engine's.
-#define MLPGR_SOLVE_LINEAR _ZN5mlpgr12solve_linearERN5Eigen12SparseMatrixIdLi1ElEERNS0_6MatrixIdLin1ELi1ELi0ELin1ELi1EEES6_RKNS_13SolverOptionsE
+#define MLPGR_SOLVE_LINEAR _ZN5mlpgr12solve_linearERN5Eigen12SparseMatrixIdLi1EiEERNS0_6MatrixIdLin1ELi1ELi0ELin1ELi1EEES6_RKNS_13SolverOptionsE
 #define MLPGR_CAT2(a, b) a##b
 #define MLPGR_CAT(a, b) MLPGR_CAT2(a, b)
 extern "C" mlpgr::SolveReport MLPGR_CAT(__real_, MLPGR_SOLVE_LINEAR)(mlpgr::SparseMatrix&, Eigen::VectorXd&, Eigen::VectorXd&,

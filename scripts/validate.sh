@@ -7,9 +7,10 @@
 #   scripts/validate.sh                      # build, queue and run every case, report
 #   scripts/validate.sh --cases A,B          # only cases A and B (each in its own queue), then report
 #   scripts/validate.sh --cases A --fresh    # start A over: its earlier jobs move to WORK/previous/
-#   scripts/validate.sh --quick ...          # without the two most expensive variants (about 10 of the hours):
-#                                            # capillary-wave at 128 per wavelength and rayleigh-taylor at
-#                                            # 120 x 240; the report lists them as not run
+#   scripts/validate.sh --quick ...          # without the three most expensive variants (about 11 of the hours):
+#                                            # capillary-wave at 128 per wavelength, rayleigh-taylor at
+#                                            # 120 x 240 and bubble-hysing-tc1 at dx = 1/160; the report lists
+#                                            # them as not run
 #   scripts/validate.sh --report             # only regenerate docs/validation.md (all cases) from the runs there are
 #   scripts/validate.sh --list               # the case names
 #
@@ -78,14 +79,14 @@ fi
 cmake --build "$build" -j "$(nproc)" --target mlpgr-runner mlpgr-postproc
 mkdir -p "$work"
 if [[ $quick == 1 ]]; then
-  # The same manifests with the finest spacing of these two sweeps left out: the other variants
+  # The same manifests with the finest spacing of these three sweeps left out: the other variants
   # are the same jobs as in a full run (a later full run keeps them and adds the rest).
   quick_dir="$work/quick-cases"
   mkdir -p "$quick_dir"
   cp "$manifests"/*.json "$quick_dir/"
   /usr/bin/python3 - "$quick_dir" <<'PY'
 import json, os, sys
-for name in ("capillary-wave", "rayleigh-taylor"):
+for name in ("capillary-wave", "rayleigh-taylor", "bubble-hysing-tc1"):
     path = f"{sys.argv[1]}/{name}.json"
     if not os.path.exists(path):
         continue

@@ -281,7 +281,9 @@ def bubble(jobs, sec, reference_dir):
                   "circularity of the reconstructed interface). Reference: TP2D, the benchmark's finest result. "
                   "Acceptance at dx = 1/80: centroid y(3) within 1 %, max rise velocity within 3 % and its time "
                   "within 0.05, min circularity within 1 %; the three resolutions converge (the differences between "
-                  "successive resolutions shrink). Observed orders are from the errors against the reference.", ""]
+                  "successive resolutions shrink: judged on 1/40, 1/60 and 1/80; the stretch resolution 1/160 is "
+                  "shown, with its difference to 1/80, but not judged). Observed orders are from the errors "
+                  "against the reference.", ""]
     runs = latest(jobs, "bubble-hysing-tc1", lambda c: -c["particles"]["spacing"], lambda c: 3.0)
     if not runs:
         sec.not_run("dx = 1/40, 1/60, 1/80", "dx = 1/80: all four quantities")
@@ -316,8 +318,12 @@ def bubble(jobs, sec, reference_dir):
         err_text = ", ".join(mark(pct(e) if kind == "rel" else ("n/a" if e is None else f"{e:+.4f}"),
                                   not j.complete) for e, j in zip(errs, runs))
         diffs = [None if a is None or b is None else abs(b - a) for a, b in zip(vals, vals[1:])]
-        shrink = len(diffs) >= 2 and all(d is not None for d in diffs) and \
-            all(d2 < d1 for d1, d2 in zip(diffs, diffs[1:]))
+        # The criterion is on the three resolutions of validation.md; the stretch dx = 1/160 is shown
+        # (a halving, where 1/40 -> 1/60 -> 1/80 are smaller steps) but not judged.
+        three = [v for v, j in zip(vals, runs) if round(1 / j.spacing) in (40, 60, 80)]
+        three_diffs = [None if a is None or b is None else abs(b - a) for a, b in zip(three, three[1:])]
+        shrink = len(three_diffs) == 2 and all(d is not None for d in three_diffs) and \
+            three_diffs[1] < three_diffs[0]
         if tol is not None:
             converging = converging and shrink
         diff_text = " -> ".join(fmt(d, 2) for d in diffs) if diffs else "n/a"
@@ -335,9 +341,10 @@ def bubble(jobs, sec, reference_dir):
             ok_text = verdict(ok)
         sec.lines.append(f"| {title} | {ref:g} | " + " | ".join(cells) +
                          f" | {err_text} | {fmt_orders(order(complete_only(errs, runs), spacings))} | {diff_text} | {acc} | {ok_text} |")
-    whole = len(runs) >= 3 and all(j.complete for j in runs)
-    sec.accept("the three resolutions converge", converging and whole,
-               "" if whole else f"{sum(j.complete for j in runs)} of {len(runs)} runs reached t = 3")
+    judged = [j for j in runs if round(1 / j.spacing) in (40, 60, 80)]
+    whole = len(judged) == 3 and all(j.complete for j in judged)
+    sec.accept("the three resolutions (1/40, 1/60, 1/80) converge", converging and whole,
+               "" if whole else f"{sum(j.complete for j in judged)} of 3 runs reached t = 3")
     sec.footnote("measured on a run that did not reach t = 3 (see below); such values never pass.")
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):

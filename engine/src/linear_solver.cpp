@@ -205,14 +205,22 @@ void equilibrate_rows(SparseMatrix& a, Eigen::VectorXd& b) {
 /// the identity in the preconditioner, and the Krylov solver deals with the rank-2 remainder.
 /// Parameters (measured on the vortex box of bench/step.cpp at N = 1e4 and 1e5, GMRES(100)):
 /// strength 0.25 and two sweeps took 32 and 58 iterations; one sweep 65 / 72+ (GMRES(50));
-/// strength 0.1 or 0.5, or the unsmoothed (tentative) prolongation, took 39 to 2000.
+/// strength 0.1, or the unsmoothed (tentative) prolongation, took 39 to 2000.
+/// Strength counts only the couplings of the sign opposite to the diagonal (Ruge & Stueben's
+/// criterion): the quadratic MLS rows also have small couplings of the diagonal's sign, which do
+/// not smooth along their direction. With it and strength 0.5, per solve (2026-12-18, 1 thread):
+/// vortex box 1e4 33 iterations (32 before), 1e5 37 in 1.05 s (71 in 1.96 s with |a_ij| and 0.25);
+/// bubble-hysing-tc1 at dx = 1/80 (first 15 steps) 32.8 (43.4); Rayleigh-Taylor 60 x 120 49.9
+/// (49.7); capillary wave 16.9 (15.9). |a_ij| with 0.5 was as good on the bubble (30.9) but made the
+/// hierarchy heavier at 1e5 (36 iterations in 1.70 s), and 0.6 took 67 there.
 class AmgPreconditioner {
  public:
   static constexpr Eigen::Index kCoarse = 300;
   static constexpr int kMaxLevels = 12;
 
   struct Parameters {
-    double strength = 0.25;  ///< j is a strong neighbour of i if |a_ij| >= strength * max_{k != i} |a_ik|
+    /// j is a strong neighbour of i if -s a_ij >= strength * max_{k != i} (-s a_ik), s = sign(a_ii)
+    double strength = 0.5;
     bool smooth_prolongation = true;
     int sweeps = 2;  ///< Gauss-Seidel sweeps before and after the coarse correction
   };
@@ -380,11 +388,15 @@ class AmgPreconditioner {
     std::vector<std::vector<std::int64_t>> strong(n);
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
+      // Coupling -s a_ij with s the sign of the diagonal (unit on the finest level).
+      double s = -1.0;
+      for (SparseMatrix::InnerIterator it(a, i); it; ++it)
+        if (it.col() == i) s = it.value() < 0.0 ? 1.0 : -1.0;
       double biggest = 0.0;
       for (SparseMatrix::InnerIterator it(a, i); it; ++it)
-        if (it.col() != i) biggest = std::max(biggest, std::abs(it.value()));
+        if (it.col() != i) biggest = std::max(biggest, s * it.value());
       for (SparseMatrix::InnerIterator it(a, i); it; ++it)
-        if (it.col() != i && it.value() != 0.0 && std::abs(it.value()) >= parameters_.strength * biggest) strong[i].push_back(it.col());
+        if (it.col() != i && it.value() != 0.0 && s * it.value() >= parameters_.strength * biggest) strong[i].push_back(it.col());
     }
     std::vector<std::int64_t> aggregate(n, -1);
     std::int64_t count = 0;
@@ -419,7 +431,7 @@ class AmgPreconditioner {
       ++count;
     }
     // Isolated nodes (no strong neighbour, e.g. the border rows) stay out: the smoother handles them.
-    std::vector<Eigen::Triplet<double, std::int64_t>> t;
+    std::vector<Eigen::Triplet<double, SparseMatrix::StorageIndex>> t;
     t.reserve(n);
     std::vector<double> size(count, 0.0);
     for (Eigen::Index i = 0; i < n; ++i)
@@ -712,7 +724,7 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
       converged = krylov_solve(a, b, x, options, amg, report.iterations);
       set_up = amg.info() == Eigen::Success;
     } else {
-      Eigen::IncompleteLUT<double, std::int64_t> ilut;
+      Eigen::IncompleteLUT<double, SparseMatrix::StorageIndex> ilut;
       ilut.setDroptol(options.ilut_drop_tolerance);
       ilut.setFillfactor(options.ilut_fill_factor);
       converged = krylov_solve(a, b, x, options, ilut, report.iterations);

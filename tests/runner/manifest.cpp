@@ -818,8 +818,9 @@ TEST(ManifestCases, PaperCaseParametersAsInValidationMd) {
   // Spot checks against ../shared/spec/validation.md.
   const fs::path dir = fs::path(MLPGR_SOURCE_DIR) / "cases";
   const auto bubble = mlpgr::runner::expand_sweep(dir / "bubble-hysing-tc1.json");
-  ASSERT_EQ(bubble.size(), 3u);  // dx = 1/40, 1/60, 1/80
+  ASSERT_EQ(bubble.size(), 4u);  // dx = 1/40, 1/60, 1/80 and the stretch 1/160
   EXPECT_EQ(mlpgr::lattice_intervals(bubble[2].resolved.spec), (std::array<int, 2>{80, 160}));
+  EXPECT_EQ(mlpgr::lattice_intervals(bubble[3].resolved.spec), (std::array<int, 2>{160, 320}));
   const auto rt = mlpgr::runner::load_case(dir / "rayleigh-taylor.json");
   EXPECT_EQ(mlpgr::lattice_intervals(rt.spec), (std::array<int, 2>{60, 120}));
   EXPECT_NEAR(rt.spec.fluids[0].viscosity / rt.spec.fluids[0].density, 1.0 / 420.0, 1e-15);

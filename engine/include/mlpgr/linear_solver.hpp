@@ -5,8 +5,9 @@
 ///
 /// The default solver (`LinearSolverKind::gmres_amg`, the manifest's "gmres-amg") is restarted
 /// GMRES(100), right-preconditioned by a smoothed-aggregation algebraic multigrid V-cycle: chosen
-/// by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needs 32 and
-/// 58 iterations at 1e4 and 1e5 particles and is 4 (1e4) to 10 (1e5) times faster than UMFPACK,
+/// by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needed 32 and
+/// 58 iterations at 1e4 and 1e5 particles (33 and 37 with the strength criterion of 2026-12-18,
+/// linear_solver.cpp) and was 4 (1e4) to 10 (1e5) times faster than UMFPACK,
 /// where BiCGSTAB + ILUT (the method-notes proposal, "bicgstab") needs ~60 iterations at
 /// 1e4 and stalls at a true residual of 3e-5 at 4e4 to 1e5.
 #include <Eigen/SparseCore>
@@ -16,7 +17,7 @@
 
 namespace mlpgr {
 
-using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor, std::int64_t>;
+using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor, std::int32_t>;
 
 struct SolveReport {
   bool ok = false;
