@@ -22,7 +22,8 @@
 # WORK/wall_seconds-<case>.
 #
 # Environment: MLPGR_BUILD_DIR (default build), MLPGR_VALIDATE_DIR, MLPGR_VALIDATE_JOBS (jobs side
-# by side, default 2), MLPGR_VALIDATE_CASES (directory of the manifests, default cases/; a directory
+# by side, default 2), MLPGR_VALIDATE_THREADS (OpenMP threads of each job, default processors / jobs),
+# MLPGR_VALIDATE_CASES (directory of the manifests, default cases/; a directory
 # of shortened copies tests this script), MLPGR_VALIDATE_OUT (the report, default docs/validation.md;
 # its figures go to validation/ beside it).
 set -euo pipefail
@@ -31,6 +32,7 @@ build=${MLPGR_BUILD_DIR:-$root/build}
 work=${MLPGR_VALIDATE_DIR:-$build/validate}
 manifests=${MLPGR_VALIDATE_CASES:-$root/cases}
 jobs=${MLPGR_VALIDATE_JOBS:-2}
+threads=${MLPGR_VALIDATE_THREADS:-}
 out=${MLPGR_VALIDATE_OUT:-$root/docs/validation.md}
 # In queue order: the main case first, then the rest of validation.md.
 all_cases=(bubble-hysing-tc1 square-droplet capillary-wave rayleigh-taylor-linear rayleigh-taylor
@@ -115,7 +117,7 @@ run_queue() {
   "$build/bin/mlpgr-runner" queue add --queue "$queue" "${files[@]}"
   local start status=0
   start=$(date +%s)
-  "$build/bin/mlpgr-runner" queue run --queue "$queue" --jobs "$jobs" || status=$?
+  "$build/bin/mlpgr-runner" queue run --queue "$queue" --jobs "$jobs" ${threads:+--threads "$threads"} || status=$?
   echo "$(( $(date +%s) - start )) $(date -u +%Y-%m-%dT%H:%M:%SZ) $*" > "$wall"
   "$build/bin/mlpgr-runner" queue list --queue "$queue"
   # 75: the queue was interrupted (SIGINT/SIGTERM); its jobs checkpointed and the next run resumes.
