@@ -271,6 +271,7 @@ class AmgPreconditioner {
 
   void setup(const SparseMatrix& input) {
     levels_.clear();
+    levels_.reserve(kMaxLevels);  // no reallocation: it would copy the levels (their matrices)
     info_ = Eigen::Success;
     SparseMatrix a = without_border(input);
     while (true) {

@@ -62,6 +62,30 @@ void merge_row(Row& row) {
   row.resize(out);
 }
 
+
+/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
+/// the same bytes as inserting the entries one by one.
+SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
+  const std::int64_t n = static_cast<std::int64_t>(rows.size());
+  SparseMatrix m(n, cols);
+  std::vector<std::int64_t> start(static_cast<std::size_t>(n) + 1, 0);
+  for (std::int64_t r = 0; r < n; ++r) start[r + 1] = start[r] + static_cast<std::int64_t>(rows[r].size());
+  m.resizeNonZeros(start[n]);
+  auto* outer = m.outerIndexPtr();
+  auto* inner = m.innerIndexPtr();
+  double* value = m.valuePtr();
+  for (std::int64_t r = 0; r <= n; ++r) outer[r] = static_cast<SparseMatrix::StorageIndex>(start[r]);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t r = 0; r < n; ++r) {
+    std::int64_t at = start[r];
+    for (const auto& [col, v] : rows[r]) {
+      inner[at] = static_cast<SparseMatrix::StorageIndex>(col);
+      value[at++] = v;
+    }
+  }
+  return m;
+}
+
 }  // namespace
 
 State Simulation::initial_state(const CaseSpec& spec) {
@@ -719,22 +743,7 @@ const StepReport& Simulation::step(double max_dt) {
   rows[lambda_column].reserve(np);
   for (std::int64_t r = 0; r < np; ++r) rows[lambda_column].emplace_back(r, 1.0 / static_cast<double>(np));
 
-  SparseMatrix a(nu, nu), c(np, nu);
-  {
-    std::vector<std::int64_t> nnz(nu), cnnz(np);
-    for (std::int64_t r = 0; r < nu; ++r) nnz[r] = static_cast<std::int64_t>(rows[r].size());
-    for (std::int64_t r = 0; r < np; ++r) cnnz[r] = static_cast<std::int64_t>(centre_rows[r].size());
-    a.reserve(nnz);
-    c.reserve(cnnz);
-    for (std::int64_t r = 0; r < nu; ++r) {
-      for (const auto& [col, v] : rows[r]) a.insert(r, col) = v;
-    }
-    for (std::int64_t r = 0; r < np; ++r) {
-      for (const auto& [col, v] : centre_rows[r]) c.insert(r, col) = v;
-    }
-    a.makeCompressed();
-    c.makeCompressed();
-  }
+  SparseMatrix a = to_csr(rows, nu), c = to_csr(centre_rows, nu);
   rep.timings.mls = std::min(mls_seconds / assembly_threads, wall_clock() - t0);
   rep.timings.assembly = wall_clock() - t0 - rep.timings.mls;
 
