@@ -62,7 +62,6 @@ void merge_row(Row& row) {
   row.resize(out);
 }
 
-
 /// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
 /// the same bytes as inserting the entries one by one.
 SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
