@@ -317,10 +317,11 @@ def bubble(jobs, sec, reference_dir):
             cells.append(mark(fmt(v, 5), not j.complete))
         err_text = ", ".join(mark(pct(e) if kind == "rel" else ("n/a" if e is None else f"{e:+.4f}"),
                                   not j.complete) for e, j in zip(errs, runs))
-        diffs = [None if a is None or b is None else abs(b - a) for a, b in zip(vals, vals[1:])]
+        done = [v if j.complete else None for v, j in zip(vals, runs)]  # a run short of t = 3: n/a
+        diffs = [None if a is None or b is None else abs(b - a) for a, b in zip(done, done[1:])]
         # The criterion is on the three resolutions of validation.md; the stretch dx = 1/160 is shown
         # (a halving, where 1/40 -> 1/60 -> 1/80 are smaller steps) but not judged.
-        three = [v for v, j in zip(vals, runs) if round(1 / j.spacing) in (40, 60, 80)]
+        three = [v for v, j in zip(done, runs) if round(1 / j.spacing) in (40, 60, 80)]
         three_diffs = [None if a is None or b is None else abs(b - a) for a, b in zip(three, three[1:])]
         shrink = len(three_diffs) == 2 and all(d is not None for d in three_diffs) and \
             three_diffs[1] < three_diffs[0]
