@@ -7,7 +7,7 @@
 #   scripts/validate.sh                      # build, queue and run every case, report
 #   scripts/validate.sh --cases A,B          # only cases A and B (each in its own queue), then report
 #   scripts/validate.sh --cases A --fresh    # start A over: its earlier jobs move to WORK/previous/
-#   scripts/validate.sh --quick ...          # without the three most expensive variants (about 11 of the hours):
+#   scripts/validate.sh --quick ...          # without the three most expensive variants (most of the hours):
 #                                            # capillary-wave at 128 per wavelength, rayleigh-taylor at
 #                                            # 120 x 240 and bubble-hysing-tc1 at dx = 1/160; the report lists
 #                                            # them as not run
