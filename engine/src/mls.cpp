@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <string>
 
 #include "mlpgr/errors.hpp"
@@ -220,6 +221,166 @@ template bool invert_spd<5>(const Eigen::Matrix<double, 5, 5>&, double, Eigen::M
                             double&);
 template bool invert_spd<6>(const Eigen::Matrix<double, 6, 6>&, double, Eigen::Matrix<double, 6, 6>&,
                             double&);
+
+void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, const MlsOptions& options,
+                         double* phi, bool* ok) {
+  // Each step below is the step of mls_shape -> invert_moment_matrix<6> -> invert_spd<6> ->
+  // write_shape<6> of the same name, with the loop over lanes innermost (so that it vectorises) and the
+  // same operations, in the same order, in every lane.
+  constexpr int L = kMlsLanes;
+  const double inv_h = 1.0 / h;
+  double inside[L] = {};
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double x = ox[j * L + l], y = oy[j * L + l];
+      const double q = std::sqrt(x * x + y * y) * inv_h;  // Vec2::norm()
+      // quartic_weight(q) without its branch: for q >= 1, max(1 - q, 0) = +0 gives its +0 (and NaN stays NaN).
+      const double r = std::max(1.0 - q, 0.0);
+      const double w = r * r * r * (1.0 + 3.0 * q);
+      phi[j * L + l] = w;
+      inside[l] += static_cast<double>(w > 0.0);
+    }
+  }
+
+  // Moments m_ab = sum_j w_j xi^a eta^b, a + b <= 4. mls_shape skips the nodes with w_j = 0; here
+  // they add +-0, which leaves every sum as it is (a sum that starts at +0 never becomes -0).
+  double m[5][5][L] = {};
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double xi = ox[j * L + l] * inv_h, eta = oy[j * L + l] * inv_h;
+      double wx = phi[j * L + l];
+#pragma GCC unroll 5
+      for (int a = 0; a <= 4; ++a) {
+        double t = wx;
+#pragma GCC unroll 5
+        for (int b = 0; b <= 4 - a; ++b) {
+          m[a][b][l] += t;
+          t *= eta;
+        }
+        wx *= xi;
+      }
+    }
+  }
+  constexpr int ex[6] = {0, 1, 0, 2, 1, 0};
+  constexpr int ey[6] = {0, 0, 1, 0, 1, 2};
+  const auto a = [&](int r, int c) -> const double* { return m[ex[r] + ex[c]][ey[r] + ey[c]]; };
+
+  // invert_spd<6>: Jacobi scaling, the 1-norm of B, Cholesky B = L L^T, L^{-1}, B^{-1} = L^{-T} L^{-1}.
+  // A lane that fails a test goes on with harmless values (1 under the square roots) and is declined.
+  int good[L];
+  for (int l = 0; l < L; ++l) good[l] = inside[l] > 0.0 && inside[l] >= options.min_quadratic ? 1 : 0;
+  double s[6][L];
+  for (int k = 0; k < 6; ++k) {
+    const double* d = a(k, k);
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const bool fine = (d[l] > 0.0) & (d[l] <= std::numeric_limits<double>::max());  // > 0 and finite
+      good[l] &= fine ? 1 : 0;
+      s[k][l] = 1.0 / std::sqrt(fine ? d[l] : 1.0);
+    }
+  }
+  double norm_b[L] = {};
+  for (int c = 0; c < 6; ++c) {
+    double col[L] = {};
+    for (int r = 0; r < 6; ++r) {
+      const double* arc = a(r, c);
+#pragma omp simd
+      for (int l = 0; l < L; ++l) col[l] += std::abs(arc[l]) * s[r][l] * s[c][l];
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) norm_b[l] = std::max(norm_b[l], col[l]);
+  }
+  double lo[6][6][L];  // lower triangle of the Cholesky factor
+  for (int c = 0; c < 6; ++c) {
+    double d[L];
+#pragma omp simd
+    for (int l = 0; l < L; ++l) d[l] = 1.0;
+    for (int k = 0; k < c; ++k) {
+#pragma omp simd
+      for (int l = 0; l < L; ++l) d[l] -= lo[c][k][l] * lo[c][k][l];
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      good[l] &= d[l] > 0.0 ? 1 : 0;
+      lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
+    }
+    for (int r = c + 1; r < 6; ++r) {
+      const double* arc = a(r, c);
+      double v[L];
+#pragma omp simd
+      for (int l = 0; l < L; ++l) v[l] = arc[l] * s[r][l] * s[c][l];
+      for (int k = 0; k < c; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * lo[c][k][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) lo[r][c][l] = v[l] / lo[c][c][l];
+    }
+  }
+  double li[6][6][L];  // L^{-1}, lower triangle
+  for (int c = 0; c < 6; ++c) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) li[c][c][l] = 1.0 / lo[c][c][l];
+    for (int r = c + 1; r < 6; ++r) {
+      double v[L] = {};
+      for (int k = c; k < r; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * li[k][c][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) li[r][c][l] = v[l] / lo[r][r][l];
+    }
+  }
+  double bi[6][6][L];
+  for (int c = 0; c < 6; ++c) {
+    for (int r = c; r < 6; ++r) {
+      double v[L] = {};
+      for (int k = r; k < 6; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] += li[k][r][l] * li[k][c][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) {
+        bi[r][c][l] = v[l];
+        bi[c][r][l] = v[l];
+      }
+    }
+  }
+  // The condition test. invert_spd sums the |B^{-1}| columns in Eigen's order, this in row order: the
+  // two can differ in the last bits, so a lane within 1e-9 of the threshold is left to mls_shape.
+  double norm_bi[L] = {};
+  for (int c = 0; c < 6; ++c) {
+    double col[L] = {};
+    for (int r = 0; r < 6; ++r) {
+#pragma omp simd
+      for (int l = 0; l < L; ++l) col[l] += std::abs(bi[r][c][l]);
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) norm_bi[l] = std::max(norm_bi[l], col[l]);
+  }
+  const double threshold = options.max_condition * (1.0 - 1e-9);
+  for (int l = 0; l < L; ++l) good[l] &= norm_b[l] * norm_bi[l] <= threshold ? 1 : 0;
+  double inv0[6][L];  // row 0 of A^{-1} = S B^{-1} S
+  for (int c = 0; c < 6; ++c) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) inv0[c][l] = s[0][l] * bi[0][c][l] * s[c][l];
+  }
+  // write_shape<6> without derivatives: Phi_j = w_j inv.row(0) . p_j, the dot product summed as Eigen
+  // sums a fixed-size 6-term strided reduction: (t0 + (t1 + t2)) + (t3 + (t4 + t5)).
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double w = phi[j * L + l];
+      const double xi = ox[j * L + l] * inv_h, eta = oy[j * L + l] * inv_h;
+      const double dot = (inv0[0][l] * 1.0 + (inv0[1][l] * xi + inv0[2][l] * eta)) +
+                         (inv0[3][l] * (xi * xi) + (inv0[4][l] * (xi * eta) + inv0[5][l] * (eta * eta)));
+      phi[j * L + l] = w == 0.0 ? w : w * dot;
+    }
+  }
+  for (int l = 0; l < L; ++l) ok[l] = good[l] != 0;
+}
 
 }  // namespace detail
 

@@ -29,32 +29,75 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   const std::size_t m = nodes.size();
   const std::int32_t row_node = nodes.empty() ? -1 : nodes[0];
   const int nq = geometry.quadrature_points;
-  scratch.phi.resize(m);
   std::fill(lhs.begin(), lhs.end(), 0.0);
   for (auto& f : flux) f.setZero();
+
+  // The N_q quadrature points, then the centre: point p < nq is x_q, point nq is x_row.
+  const auto point = [&](int p) -> Vec2 {
+    if (p == nq) return x_row;
+    const double theta = 2.0 * std::numbers::pi * p / nq;
+    return x_row + geometry.subdomain * Vec2(std::cos(theta), std::sin(theta));
+  };
+  const int points = nq + 1;
+  // Shape functions of every point: scratch.phi[p * m + k]. With the quadratic basis the fits run
+  // kMlsLanes at a time (detail::mls_quadratic_lanes, the same bits as mls_shape); a point it
+  // declines, and every point when the basis is not quadratic, goes through mls_shape.
+  constexpr int L = detail::kMlsLanes;
+  scratch.phi.resize(static_cast<std::size_t>(points) * m);
+  std::vector<MlsBasis>& basis = scratch.basis;
+  basis.assign(static_cast<std::size_t>(points), MlsBasis::quadratic);
+  const bool lanes = geometry.mls.highest == MlsBasis::quadratic;
+  for (int first = 0; first < points; first += lanes ? L : 1) {
+    const int count = lanes ? std::min(L, points - first) : 0;
+    bool ok[L] = {};
+    if (count > 0) {
+      scratch.lane_x.resize(m * L);
+      scratch.lane_y.resize(m * L);
+      scratch.lane_phi.resize(m * L);
+      for (int l = 0; l < L; ++l) {
+        const Vec2 x = point(first + std::min(l, count - 1));  // unused lanes repeat the last point
+        for (std::size_t k = 0; k < m; ++k) {
+          const Vec2 d = domain.delta(x, positions[nodes[k]]);
+          scratch.lane_x[k * L + l] = d.x();
+          scratch.lane_y[k * L + l] = d.y();
+        }
+      }
+      detail::mls_quadratic_lanes(scratch.lane_x.data(), scratch.lane_y.data(), m, geometry.support, geometry.mls,
+                                  scratch.lane_phi.data(), ok);
+    }
+    for (int l = 0; l < std::max(count, 1); ++l) {
+      const int p = first + l;
+      double* phi = scratch.phi.data() + static_cast<std::size_t>(p) * m;
+      if (count > 0 && ok[l]) {
+        for (std::size_t k = 0; k < m; ++k) phi[k] = scratch.lane_phi[k * L + l];
+      } else {
+        basis[p] = mls_at(point(p), positions, domain, nodes, geometry.support, geometry.mls, scratch,
+                          std::span<double>(phi, m));
+      }
+    }
+  }
 
   MlsBasis worst = MlsBasis::quadratic;
   const double inv_nq = 1.0 / nq;
   for (int q = 0; q < nq; ++q) {
     const double theta = 2.0 * std::numbers::pi * q / nq;
     const Vec2 n_q(std::cos(theta), std::sin(theta));
-    const Vec2 x_q = x_row + geometry.subdomain * n_q;
-    const MlsBasis b = mls_at(x_q, positions, domain, nodes, geometry.support, geometry.mls, scratch, scratch.phi);
-    worst = std::max(worst, b);
+    const double* phi = scratch.phi.data() + static_cast<std::size_t>(q) * m;
+    worst = std::max(worst, basis[q]);
     for (std::size_t k = 0; k < m; ++k) {
-      lhs[k] += inv_nq * scratch.phi[k];
-      if (!flux.empty()) flux[k] += (inv_nq * scratch.phi[k]) * n_q;
+      lhs[k] += inv_nq * phi[k];
+      if (!flux.empty()) flux[k] += (inv_nq * phi[k]) * n_q;
     }
   }
-  const MlsBasis b = mls_at(x_row, positions, domain, nodes, geometry.support, geometry.mls, scratch, scratch.phi);
-  worst = std::max(worst, b);
+  const double* phi = scratch.phi.data() + static_cast<std::size_t>(nq) * m;
+  worst = std::max(worst, basis[nq]);
   for (std::size_t k = 0; k < m; ++k) {
     if (geometry.centre == CentreTerm::mls) {
-      lhs[k] -= scratch.phi[k];
+      lhs[k] -= phi[k];
     } else if (nodes[k] == row_node) {
       lhs[k] -= 1.0;
     }
-    if (!centre.empty()) centre[k] = scratch.phi[k];
+    if (!centre.empty()) centre[k] = phi[k];
   }
   return worst;
 }

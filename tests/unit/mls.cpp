@@ -402,6 +402,69 @@ TEST(MlsWeight, QuarticSplineValues) {
   }
 }
 
+// mls_quadratic_lanes must give mls_shape's shape functions bit for bit wherever it accepts the
+// quadratic basis, and must decline (ok = false) wherever mls_shape does not use it. Points on a
+// jittered lattice, near its edge (few nodes), with a candidate list reaching past the support, and
+// one lane with nodes on a circle (singular moment matrix) and one with too few nodes.
+TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
+  constexpr int L = detail::kMlsLanes;
+  const double dx = 0.1, h = 2.5 * dx;
+  const auto nodes = jittered_lattice(12, dx, Vec2(0.0, 0.0), 7);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> where(-0.1, 1.2);
+  int compared = 0, declined = 0, quadratic_seen = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    // Candidates: every node within 1.5 h of a centre; lane points within 0.5 dx of it.
+    const Vec2 centre(where(rng), where(rng));
+    std::vector<int> index;
+    std::vector<Vec2> unused;
+    candidates(nodes, centre, h, index, unused);
+    std::vector<Vec2> point(L);
+    for (int l = 0; l < L; ++l) {
+      const double theta = 2.0 * 3.141592653589793 * l / (L - 1);
+      point[l] = l + 1 == L ? centre : centre + 0.5 * dx * Vec2(std::cos(theta), std::sin(theta));
+    }
+    if (trial == 0) {  // lane 0: the first 5 candidates only matter (the rest pushed out of reach)
+      index.resize(std::min<std::size_t>(index.size(), 5));
+    }
+    const std::size_t n = index.size();
+    std::vector<double> ox(n * L), oy(n * L), phi(n * L);
+    for (std::size_t j = 0; j < n; ++j) {
+      for (int l = 0; l < L; ++l) {
+        const Vec2 d = nodes[index[j]] - point[l];
+        ox[j * L + l] = d.x();
+        oy[j * L + l] = d.y();
+      }
+    }
+    bool ok[L];
+    detail::mls_quadratic_lanes(ox.data(), oy.data(), n, h, MlsOptions{}, phi.data(), ok);
+    for (int l = 0; l < L; ++l) {
+      std::vector<Vec2> offsets(n);
+      for (std::size_t j = 0; j < n; ++j) offsets[j] = nodes[index[j]] - point[l];
+      std::vector<double> ref(n);
+      const MlsReport r = mls_shape(offsets, h, {}, ref);
+      if (r.basis == MlsBasis::quadratic) ++quadratic_seen;
+      if (!ok[l]) {
+        ++declined;
+        // Declining is allowed only where mls_shape does not use the quadratic basis, or right at
+        // its condition threshold.
+        EXPECT_TRUE(r.basis != MlsBasis::quadratic || r.condition > 0.999 * MlsOptions{}.max_condition)
+            << "trial " << trial << " lane " << l;
+        continue;
+      }
+      ASSERT_EQ(r.basis, MlsBasis::quadratic) << "trial " << trial << " lane " << l;
+      for (std::size_t j = 0; j < n; ++j) {
+        ASSERT_EQ(phi[j * L + l], ref[j]) << "trial " << trial << " lane " << l << " node " << j;
+      }
+      ++compared;
+    }
+  }
+  std::printf("lanes compared bit for bit: %d, declined: %d (quadratic in mls_shape: %d of %d)\n", compared,
+              declined, quadratic_seen, 400 * L);
+  EXPECT_GT(compared, 3000);
+  EXPECT_GT(declined, 0);  // the edge points and the 5-node trial exercise the fallback
+}
+
 TEST(MlsInput, BadArgumentsThrowInputError) {
   const std::vector<Vec2> offsets{{0.1, 0.0}, {0.0, 0.1}};
   std::vector<double> phi(2), short_span(1);

@@ -11,6 +11,7 @@
 ///
 /// When A is ill-conditioned (too few or collinear neighbours) the basis falls back to linear
 /// [1, xi, eta] and then to Shepard (w_j / sum w); the basis used and the reason are reported.
+#include <cstddef>
 #include <span>
 #include <string_view>
 
@@ -69,6 +70,22 @@ namespace detail {
 template <int M>
 bool invert_spd(const Eigen::Matrix<double, M, M>& a, double max_condition, Eigen::Matrix<double, M, M>& inv,
                 double& condition);
+
+/// Lanes of mls_quadratic_lanes: the 8 quadrature points of an MLPG_R row and its centre.
+inline constexpr int kMlsLanes = 9;
+
+/// Shape functions Phi_j (no derivatives) of the quadratic basis at kMlsLanes evaluation points at once,
+/// for the same n candidate nodes. Entry j * kMlsLanes + l of ox, oy is x_j - x_l (minimum image) and
+/// of phi the result. ok[l] says whether point l got the quadratic basis; where it did, phi holds
+/// what mls_shape(offsets of l, h, options, phi) gives, bit for bit (the same operations in the same
+/// order, lane by lane: tests/unit/mls.cpp checks it). Where it did not (too few nodes, a singular or
+/// ill-conditioned moment matrix, or a condition number too close to max_condition to decide it the
+/// way mls_shape does), phi of that lane is unspecified and the caller evaluates the point with
+/// mls_shape. The lanes are independent chains of arithmetic, so the processor overlaps them (and the
+/// compiler may vectorise across them): several times faster than kMlsLanes calls of mls_shape.
+/// Requires options.highest == quadratic and h positive and finite (not checked). No allocation.
+void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, const MlsOptions& options,
+                         double* phi, bool* ok);
 
 }  // namespace detail
 

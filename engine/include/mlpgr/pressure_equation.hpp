@@ -32,6 +32,8 @@ struct MlpgrScratch {
   std::vector<Vec2> offsets;
   std::vector<double> phi;
   std::vector<std::int32_t> nodes;
+  std::vector<double> lane_x, lane_y, lane_phi;  ///< mlpgr_row's kMlsLanes fits at a time
+  std::vector<MlsBasis> basis;
 };
 
 /// Coefficients of one MLPG_R row over `nodes` (indices into `positions`; nodes[0] is the row
