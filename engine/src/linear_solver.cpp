@@ -101,7 +101,7 @@ SparseMatrix product(const SparseMatrix& a, const SparseMatrix& b, const Eigen::
   const auto* b_inner = b.innerIndexPtr();
   const double* b_value = b.valuePtr();
   // Rows in fixed chunks, each with its own output, concatenated in row order afterwards.
-  constexpr Eigen::Index kChunk = 1024;
+  constexpr Eigen::Index kChunk = 256;  // small enough to balance two threads on a coarse level of ~2000 rows
   const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
   std::vector<std::vector<std::int64_t>> chunk_columns(static_cast<std::size_t>(chunks));
   std::vector<std::vector<double>> chunk_values(static_cast<std::size_t>(chunks));
@@ -432,15 +432,26 @@ class AmgPreconditioner {
       ++count;
     }
     // Isolated nodes (no strong neighbour, e.g. the border rows) stay out: the smoother handles them.
-    std::vector<Eigen::Triplet<double, SparseMatrix::StorageIndex>> t;
-    t.reserve(n);
+    // The tentative prolongation: row i holds 1 / sqrt(|aggregate|) in the column of its aggregate
+    // (no entry for a node left out), written straight into compressed rows.
     std::vector<double> size(count, 0.0);
     for (Eigen::Index i = 0; i < n; ++i)
       if (aggregate[i] >= 0) size[aggregate[i]] += 1.0;
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (aggregate[i] >= 0) t.emplace_back(i, aggregate[i], 1.0 / std::sqrt(size[aggregate[i]]));
     SparseMatrix tentative(n, count);
-    tentative.setFromTriplets(t.begin(), t.end());
+    {
+      auto* outer = tentative.outerIndexPtr();
+      outer[0] = 0;
+      for (Eigen::Index i = 0; i < n; ++i) outer[i + 1] = outer[i] + (aggregate[i] >= 0 ? 1 : 0);
+      tentative.resizeNonZeros(outer[n]);
+      auto* inner = tentative.innerIndexPtr();
+      double* value = tentative.valuePtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (aggregate[i] < 0) continue;
+        inner[outer[i]] = static_cast<SparseMatrix::StorageIndex>(aggregate[i]);
+        value[outer[i]] = 1.0 / std::sqrt(size[aggregate[i]]);
+      }
+    }
     if (!parameters_.smooth_prolongation || count == 0) return tentative;
 
     // rho(D^-1 A) by 15 power iterations from a fixed vector (deterministic).
