@@ -373,8 +373,11 @@ ParticleSet build_particles(const CaseSpec& spec, int dummy_layers) {
       }
     }
   }
+  // Ids in the order of addition (ParticleSet::add would scan every id for each new one).
+  std::int64_t next_id = particles.next_id();
   for (const FluidPoint& p : fluid) {
-    particles.add(p.x, fill_velocity(spec.fill[p.entry], p.x), static_cast<std::uint8_t>(p.fluid), Kind::fluid);
+    particles.add(p.x, fill_velocity(spec.fill[p.entry], p.x), static_cast<std::uint8_t>(p.fluid), Kind::fluid,
+                  next_id++);
   }
 
   // Wall points, then dummy points, on the extended lattice.
@@ -391,7 +394,7 @@ ParticleSet build_particles(const CaseSpec& spec, int dummy_layers) {
             k >= 0 ? static_cast<std::uint8_t>(spec.fill[k].fluid)
                    : fluid_phase[static_cast<std::size_t>(ay.fluid_column(j)) * ax.fluid_count() +
                                  ax.fluid_column(i)];
-        particles.add(x, Vec2::Zero(), phase, wanted);
+        particles.add(x, Vec2::Zero(), phase, wanted, next_id++);
       }
     }
   }

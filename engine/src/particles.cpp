@@ -25,8 +25,9 @@ std::int64_t ParticleSet::next_id() const {
   return largest + 1;
 }
 
-std::size_t ParticleSet::add(const Vec2& x, const Vec2& u, std::uint8_t phase_index, Kind particle_kind) {
-  id.push_back(next_id());
+std::size_t ParticleSet::add(const Vec2& x, const Vec2& u, std::uint8_t phase_index, Kind particle_kind,
+                             std::int64_t new_id) {
+  id.push_back(new_id >= 0 ? new_id : next_id());
   position.push_back(x);
   velocity.push_back(u);
   pressure.push_back(0.0);

@@ -32,8 +32,9 @@ class ParticleSet {
 
   [[nodiscard]] std::size_t size() const { return id.size(); }
 
-  /// Appends one particle; its id is the next free one, pressures 0, flags 0.
-  std::size_t add(const Vec2& x, const Vec2& u, std::uint8_t phase, Kind kind);
+  /// Appends one particle; its id is new_id, or the next free one (next_id(), a scan of every id)
+  /// when new_id < 0; pressures 0, flags 0. Callers that add many pass the ids themselves.
+  std::size_t add(const Vec2& x, const Vec2& u, std::uint8_t phase, Kind kind, std::int64_t new_id = -1);
 
   /// Resizes every field (new entries zeroed, ids continued).
   void resize(std::size_t n);
