@@ -259,12 +259,19 @@ struct Curve {
   std::vector<Vec2> fine;     // smoothed curve at spacing ~dx / 4 (unwrapped coordinates)
   std::vector<Vec2> normal;   // unit normal at each fine point, towards phase 1
   std::vector<Vec2> polygon;  // closed: fine; open: fine closed along the domain's boundary
+  Vec2 poly_lo, poly_hi;      // bounding box of `polygon`
   std::vector<int> end_wall;  // open: the walls at the front and the back
   Vec2 lo, hi;                // bounding box of `fine`
   int inside_phase = 0;       // the phase enclosed by `polygon`
 };
 
-bool inside_polygon(const std::vector<Vec2>& poly, const Vec2& x) {
+// Crossing-number test. Outside the polygon's range of y no edge can toggle (its ends are both above
+// or both below x), and to the right of its range of x no crossing lies right of x (a margin of 1e-9
+// covers the rounding of the crossing): there the answer is false without the loop, exactly as the
+// loop gives it. poly_lo, poly_hi: the polygon's bounding box.
+bool inside_polygon(const std::vector<Vec2>& poly, const Vec2& poly_lo, const Vec2& poly_hi, const Vec2& x) {
+  if (!(x.y() >= poly_lo.y() && x.y() < poly_hi.y())) return false;
+  if (x.x() > poly_hi.x() + 1e-9 * (1.0 + std::abs(poly_hi.x()))) return false;
   bool in = false;
   for (std::size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
     const Vec2& a = poly[i];
@@ -511,8 +518,13 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         }
       }
     }
+    cv.poly_lo = cv.poly_hi = cv.polygon.front();
+    for (const Vec2& x : cv.polygon) {
+      cv.poly_lo = cv.poly_lo.cwiseMin(x);
+      cv.poly_hi = cv.poly_hi.cwiseMax(x);
+    }
     const Vec2 probe = cv.fine[cv.fine.size() / 2] + dx * cv.normal[cv.fine.size() / 2];
-    cv.inside_phase = inside_polygon(cv.polygon, probe) ? 1 : 0;
+    cv.inside_phase = inside_polygon(cv.polygon, cv.poly_lo, cv.poly_hi, probe) ? 1 : 0;
   }
   // Distance to the nearest curve and the phase of that side.
   const auto classify = [&](const Vec2& x, double& dist) {
@@ -529,7 +541,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       }
       if (d < dist) {
         dist = d;
-        phase = inside_polygon(cv.polygon, xl) ? cv.inside_phase : 1 - cv.inside_phase;
+        phase = inside_polygon(cv.polygon, cv.poly_lo, cv.poly_hi, xl) ? cv.inside_phase : 1 - cv.inside_phase;
       }
     }
     return phase;
