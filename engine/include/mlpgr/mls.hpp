@@ -81,8 +81,9 @@ inline constexpr int kMlsLanes = 9;
 /// order, lane by lane: tests/unit/mls.cpp checks it). Where it did not (too few nodes, a singular or
 /// ill-conditioned moment matrix, or a condition number too close to max_condition to decide it the
 /// way mls_shape does), phi of that lane is unspecified and the caller evaluates the point with
-/// mls_shape. The lanes are independent chains of arithmetic, so the processor overlaps them (and the
-/// compiler may vectorise across them): several times faster than kMlsLanes calls of mls_shape.
+/// mls_shape. The lanes are independent chains of arithmetic, so the processor overlaps them and the
+/// compiler vectorises across them: 1.7 times faster than kMlsLanes calls of mls_shape (the MLS of
+/// the bubble at dx = 1/80, docs/performance.md).
 /// Requires options.highest == quadratic and h positive and finite (not checked). No allocation.
 void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, const MlsOptions& options,
                          double* phi, bool* ok);
