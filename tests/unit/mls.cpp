@@ -403,9 +403,10 @@ TEST(MlsWeight, QuarticSplineValues) {
 }
 
 // mls_quadratic_lanes must give mls_shape's shape functions bit for bit wherever it accepts the
-// quadratic basis, and must decline (ok = false) wherever mls_shape does not use it. Points on a
-// jittered lattice, near its edge (few nodes), with a candidate list reaching past the support, and
-// one lane with nodes on a circle (singular moment matrix) and one with too few nodes.
+// quadratic basis, and must decline (ok = false) wherever mls_shape does not use it. Random centres
+// over a jittered lattice and beyond its edges (few nodes, so fallbacks), each with 8 points on a
+// circle of 0.5 dx and the centre as the lanes, candidates reaching past the support; the first
+// trial keeps only 5 candidates (too few for the quadratic basis in every lane).
 TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
   constexpr int L = detail::kMlsLanes;
   const double dx = 0.1, h = 2.5 * dx;
@@ -424,9 +425,7 @@ TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
       const double theta = 2.0 * 3.141592653589793 * l / (L - 1);
       point[l] = l + 1 == L ? centre : centre + 0.5 * dx * Vec2(std::cos(theta), std::sin(theta));
     }
-    if (trial == 0) {  // lane 0: the first 5 candidates only matter (the rest pushed out of reach)
-      index.resize(std::min<std::size_t>(index.size(), 5));
-    }
+    if (trial == 0) index.resize(std::min<std::size_t>(index.size(), 5));
     const std::size_t n = index.size();
     std::vector<double> ox(n * L), oy(n * L), phi(n * L);
     for (std::size_t j = 0; j < n; ++j) {
