@@ -306,6 +306,7 @@ def bubble(jobs, sec, reference_dir):
            " | error (" + ", ".join(labels) + ") | observed order | differences | acceptance (dx = 1/80) | pass |"
     sec.lines += [head, "|" + " --- |" * (8 + len(labels) - 1)]
     converging = True
+    halving = []  # (title, d(1/40, 1/80), d(1/80, 1/160)) when the three runs reached t = 3
     for title, key, kind, tol in quantities:
         ref = HYSING[key]
         vals, errs, cells = [], [], []
@@ -327,6 +328,9 @@ def bubble(jobs, sec, reference_dir):
             three_diffs[1] < three_diffs[0]
         if tol is not None:
             converging = converging and shrink
+        by_n = {round(1 / j.spacing): v for v, j in zip(done, runs)}
+        if all(by_n.get(k) is not None for k in (40, 80, 160)):
+            halving.append((title, abs(by_n[80] - by_n[40]), abs(by_n[160] - by_n[80])))
         diff_text = " -> ".join(fmt(d, 2) for d in diffs) if diffs else "n/a"
         if tol is None:
             acc, ok_text = "(no acceptance)", ""
@@ -347,6 +351,10 @@ def bubble(jobs, sec, reference_dir):
     sec.accept("the three resolutions (1/40, 1/60, 1/80) converge", converging and whole,
                "" if whole else f"{sum(j.complete for j in judged)} of 3 runs reached t = 3")
     sec.footnote("measured on a run that did not reach t = 3 (see below); such values never pass.")
+    if halving:
+        sec.lines += ["Not judged: the differences over the halvings 1/40 -> 1/80 -> 1/160 (equal steps in "
+                      "log dx, unlike 1/40 -> 1/60 -> 1/80): " +
+                      "; ".join(f"{t} {fmt(a, 2)} -> {fmt(b, 2)}" for t, a, b in halving) + ".", ""]
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:
