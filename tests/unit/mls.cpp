@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <random>
 #include <vector>
 
 #include "../common/quadratics.hpp"
 #include "mlpgr/errors.hpp"
+#include "mlpgr/pressure_equation.hpp"
 
 namespace mlpgr {
 namespace {
@@ -462,6 +464,55 @@ TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
               declined, quadratic_seen, 400 * L);
   EXPECT_GT(compared, 3000);
   EXPECT_GT(declined, 0);  // the edge points and the 5-node trial exercise the fallback
+}
+
+// mlpgr_row, which runs its fits as lanes, must give bit for bit the row built from one mls_shape
+// per point (the code before the lanes): N_q = 8 fills one group of lanes with the centre, 4 pads
+// it, 12 and 16 take two groups. Every row of a jittered lattice, periodic in x (minimum images).
+TEST(MlsLanes, MlpgrRowEqualsOneMlsShapePerPoint) {
+  const double dx = 0.1;
+  const auto x = jittered_lattice(12, dx, Vec2(0.0, 0.0), 3);
+  const Domain domain{Vec2(-0.05, -0.05), Vec2(1.15, 1.15), true, false};
+  int rows = 0;
+  for (int nq : {4, 8, 12, 16}) {
+    const MlpgrGeometry geo{2.5 * dx, 0.5 * dx, nq, {}, CentreTerm::mls};
+    MlpgrScratch scratch;
+    for (std::size_t r = 0; r < x.size(); ++r) {
+      std::vector<std::int32_t> nodes{static_cast<std::int32_t>(r)};
+      for (std::size_t j = 0; j < x.size(); ++j)
+        if (j != r && domain.delta(x[r], x[j]).norm() < 3.0 * dx) nodes.push_back(static_cast<std::int32_t>(j));
+      const std::size_t m = nodes.size();
+      std::vector<double> lhs(m), centre(m);
+      std::vector<Vec2> flux(m);
+      mlpgr_row(x[r], x, domain, nodes, geo, scratch, lhs, centre, flux);
+      std::vector<double> ref_lhs(m, 0.0), phi(m);
+      std::vector<Vec2> ref_flux(m, Vec2::Zero()), offsets(m);
+      const auto shape_at = [&](const Vec2& p) {
+        for (std::size_t k = 0; k < m; ++k) offsets[k] = domain.delta(p, x[nodes[k]]);
+        mls_shape(offsets, geo.support, geo.mls, phi);
+      };
+      const double inv_nq = 1.0 / nq;
+      for (int q = 0; q < nq; ++q) {
+        const double theta = 2.0 * std::numbers::pi * q / nq;
+        const Vec2 n_q(std::cos(theta), std::sin(theta));
+        shape_at(x[r] + geo.subdomain * n_q);
+        for (std::size_t k = 0; k < m; ++k) {
+          ref_lhs[k] += inv_nq * phi[k];
+          ref_flux[k] += (inv_nq * phi[k]) * n_q;
+        }
+      }
+      shape_at(x[r]);
+      for (std::size_t k = 0; k < m; ++k) {
+        ref_lhs[k] -= phi[k];
+        ASSERT_EQ(lhs[k], ref_lhs[k]) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(centre[k], phi[k]) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(flux[k].x(), ref_flux[k].x()) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(flux[k].y(), ref_flux[k].y()) << "N_q " << nq << " row " << r << " node " << k;
+      }
+      ++rows;
+    }
+  }
+  EXPECT_EQ(rows, 4 * 144);
 }
 
 TEST(MlsInput, BadArgumentsThrowInputError) {
