@@ -32,12 +32,15 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   std::fill(lhs.begin(), lhs.end(), 0.0);
   for (auto& f : flux) f.setZero();
 
-  // The N_q quadrature points, then the centre: point p < nq is x_q, point nq is x_row.
-  const auto point = [&](int p) -> Vec2 {
-    if (p == nq) return x_row;
-    const double theta = 2.0 * std::numbers::pi * p / nq;
-    return x_row + geometry.subdomain * Vec2(std::cos(theta), std::sin(theta));
-  };
+  // The N_q quadrature points, then the centre: point p < nq is x_q = x_row + R_I n_q, point nq is
+  // x_row. The directions n_q are computed once per row, for the fits and for the flux below.
+  std::vector<Vec2>& direction = scratch.directions;
+  direction.resize(static_cast<std::size_t>(nq));
+  for (int q = 0; q < nq; ++q) {
+    const double theta = 2.0 * std::numbers::pi * q / nq;
+    direction[q] = Vec2(std::cos(theta), std::sin(theta));
+  }
+  const auto point = [&](int p) -> Vec2 { return p == nq ? x_row : Vec2(x_row + geometry.subdomain * direction[p]); };
   const int points = nq + 1;
   // Shape functions of every point: scratch.phi[p * m + k]. With the quadratic basis the fits run
   // kMlsLanes at a time (detail::mls_quadratic_lanes, the same bits as mls_shape); a point it
@@ -80,8 +83,7 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   MlsBasis worst = MlsBasis::quadratic;
   const double inv_nq = 1.0 / nq;
   for (int q = 0; q < nq; ++q) {
-    const double theta = 2.0 * std::numbers::pi * q / nq;
-    const Vec2 n_q(std::cos(theta), std::sin(theta));
+    const Vec2& n_q = direction[q];
     const double* phi = scratch.phi.data() + static_cast<std::size_t>(q) * m;
     worst = std::max(worst, basis[q]);
     for (std::size_t k = 0; k < m; ++k) {
