@@ -265,6 +265,15 @@ struct Curve {
   int inside_phase = 0;       // the phase enclosed by `polygon`
 };
 
+// Bounding box [lo, hi] of a non-empty set of points.
+void bounding_box(const std::vector<Vec2>& pts, Vec2& lo, Vec2& hi) {
+  lo = hi = pts.front();
+  for (const Vec2& x : pts) {
+    lo = lo.cwiseMin(x);
+    hi = hi.cwiseMax(x);
+  }
+}
+
 // Crossing-number test. Outside the polygon's range of y no edge can toggle (its ends are both above
 // or both below x), and to the right of its range of x no crossing lies right of x (a margin of 1e-9
 // covers the rounding of the crossing): there the answer is false without the loop, exactly as the
@@ -490,11 +499,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       }
       cv.end_wall = {w0, w1};
     }
-    cv.lo = cv.hi = cv.fine.front();
-    for (const Vec2& x : cv.fine) {
-      cv.lo = cv.lo.cwiseMin(x);
-      cv.hi = cv.hi.cwiseMax(x);
-    }
+    bounding_box(cv.fine, cv.lo, cv.hi);
     for (int a = 0; a < 2; ++a) {
       const bool periodic = a == 0 ? domain.periodic_x : domain.periodic_y;
       if (periodic && cv.hi[a] - cv.lo[a] + 2.0 * band > 0.5 * length[a]) {
@@ -518,11 +523,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         }
       }
     }
-    cv.poly_lo = cv.poly_hi = cv.polygon.front();
-    for (const Vec2& x : cv.polygon) {
-      cv.poly_lo = cv.poly_lo.cwiseMin(x);
-      cv.poly_hi = cv.poly_hi.cwiseMax(x);
-    }
+    bounding_box(cv.polygon, cv.poly_lo, cv.poly_hi);
     const Vec2 probe = cv.fine[cv.fine.size() / 2] + dx * cv.normal[cv.fine.size() / 2];
     cv.inside_phase = inside_polygon(cv.polygon, cv.poly_lo, cv.poly_hi, probe) ? 1 : 0;
   }
