@@ -290,9 +290,10 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
 
 // Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes
 // to the Laplace circle, R = 2 / sqrt(pi). The interface layer's mean distance from the droplet's
-// centroid within 0.5 % of R (measured -0.03 %), the plateau pressure jump along y = 2 within 6 %
-// of sigma / R (measured -3.6 %; the acceptance, 2 %, is at 80 per edge), and the max speed of the
-// last snapshot below 2e-3 (measured 6e-4).
+// centroid within 0.5 % of R (measured +0.29 %), the plateau pressure jump along y = 2 within 6 %
+// of sigma / R (measured -2.1 %; the acceptance, 2 %, is at 80 per edge), and the max speed of the
+// last snapshot below 2e-3 (measured 2.8e-4; the manifest's shifting on since 2026-12-18, before
+// it -0.03 %, -3.6 % and 6e-4).
 TEST(SquareDroplet, RelaxesToTheLaplaceCircleAt40PerEdge) {
   TempDir tmp("droplet");
   const std::string pp = q(bin("mlpgr-postproc"));
