@@ -193,7 +193,8 @@ TEST(RayleighTaylor, CoarseRunsToTimeOneWithConvergingTips) {
 // (Eq. 14 and the normal viscous stress jump) and once with the low-viscosity one. If the interface rows were plain
 // continuity the two would coincide; they must differ by more than 5 % of a0 somewhere, the
 // high-viscosity run must be within 2 % (relative L2) of Prosperetti and at most half the
-// low-viscosity run's error. Measured: HV 0.0068, LV 0.0378, max |a_HV - a_LV| = 8.4 % of a0.
+// low-viscosity run's error. Measured: HV 0.0039, LV 0.0404, max |a_HV - a_LV| = 8.4 % of a0, with
+// the manifest's curvature fit radius of 2.5 dx (3.5 dx before 2026-12-18: HV 0.0068, LV 0.0378).
 // (With equal densities, hence no viscosity jump, the two conditions differ by 0.3 % of a0.)
 TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
   TempDir tmp("hv-lv");
