@@ -491,12 +491,16 @@ class AmgPreconditioner {
 #pragma omp for schedule(static)
       for (Eigen::Index blk = 0; blk < blocks; ++blk) {
         const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
+        // j is in the block when 0 <= j - lo < hi - lo: one unsigned comparison, and both loads
+        // are valid, so the select needs no branch.
+        const auto width = static_cast<std::uint64_t>(hi - lo);
         for (Eigen::Index s = 0; s < hi - lo; ++s) {
           const Eigen::Index i = forward ? lo + s : hi - 1 - s;
           double res = b[i];
           for (auto k = outer[i]; k < outer[i + 1]; ++k) {
-            const auto j = inner[k];
-            res -= value[k] * (j >= lo && j < hi ? x[j] : old[j]);
+            const Eigen::Index j = inner[k];
+            const double xj = x[j], oj = old[j];
+            res -= value[k] * (static_cast<std::uint64_t>(j - lo) < width ? xj : oj);
           }
           x[i] += inv_diag[i] * res;
         }
