@@ -33,12 +33,15 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   for (auto& f : flux) f.setZero();
 
   // The N_q quadrature points, then the centre: point p < nq is x_q = x_row + R_I n_q, point nq is
-  // x_row. The directions n_q are computed once per row, for the fits and for the flux below.
+  // x_row. The directions n_q depend on N_q only: the scratch keeps them from row to row (its size
+  // is N_q), for the fits and for the flux below.
   std::vector<Vec2>& direction = scratch.directions;
-  direction.resize(static_cast<std::size_t>(nq));
-  for (int q = 0; q < nq; ++q) {
-    const double theta = 2.0 * std::numbers::pi * q / nq;
-    direction[q] = Vec2(std::cos(theta), std::sin(theta));
+  if (direction.size() != static_cast<std::size_t>(nq)) {
+    direction.resize(static_cast<std::size_t>(nq));
+    for (int q = 0; q < nq; ++q) {
+      const double theta = 2.0 * std::numbers::pi * q / nq;
+      direction[q] = Vec2(std::cos(theta), std::sin(theta));
+    }
   }
   const auto point = [&](int p) -> Vec2 { return p == nq ? x_row : Vec2(x_row + geometry.subdomain * direction[p]); };
   const int points = nq + 1;

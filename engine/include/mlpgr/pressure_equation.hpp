@@ -34,7 +34,7 @@ struct MlpgrScratch {
   std::vector<std::int32_t> nodes;
   std::vector<double> lane_x, lane_y, lane_phi;  ///< mlpgr_row's kMlsLanes fits at a time
   std::vector<MlsBasis> basis;
-  std::vector<Vec2> directions;  ///< n_q of mlpgr_row's quadrature points
+  std::vector<Vec2> directions;  ///< n_q of mlpgr_row's quadrature points (N_q entries, kept between rows)
 };
 
 /// Coefficients of one MLPG_R row over `nodes` (indices into `positions`; nodes[0] is the row
