@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+from series_extrema import extremum
+
 REFERENCE = {"y_c(3)": 1.0813, "v_max": 0.2417, "t_v_max": 0.9213, "circ_min": 0.9013, "t_circ_min": 1.9041}
 # A metric is only compared when the run reached past the reference's event: y_c at t = 3, the
 # velocity peak (0.92) with some decline after it, the circularity minimum (1.90) likewise.
@@ -71,12 +73,10 @@ def metrics(times, yc, vy, circ_times, circ):
     if times:
         m["y_c_end"] = yc[-1]
         m["t_end"] = times[-1]
-        i = max(range(len(vy)), key=lambda k: vy[k] if math.isfinite(vy[k]) else -math.inf)
-        m["v_max"], m["t_v_max"] = vy[i], times[i]
+        m["v_max"], m["t_v_max"] = extremum(times, vy, "max")
     pairs = [(t, c) for t, c in zip(circ_times, circ) if math.isfinite(c) and t > 0.0]
     if pairs:
-        t, c = min(pairs, key=lambda p: p[1])
-        m["circ_min"], m["t_circ_min"] = c, t
+        m["circ_min"], m["t_circ_min"] = extremum([p[0] for p in pairs], [p[1] for p in pairs], "min")
     return m
 
 

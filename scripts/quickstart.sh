@@ -49,15 +49,17 @@ metrics=$dir/bubble-metrics${end:+_end-$end}.csv
 "$postproc" metrics "$run" --fluid gas --out "$metrics"
 
 # The benchmark quantities from the metrics CSV, next to Hysing et al.'s (TP2D) values.
-/usr/bin/python3 - "$metrics" "$run/status.json" <<'EOF'
+/usr/bin/python3 - "$metrics" "$run/status.json" "$root/scripts" <<'EOF'
 import csv, json, sys
+sys.path.insert(0, sys.argv[3])
+from series_extrema import extremum
 rows = list(csv.DictReader(open(sys.argv[1])))
 status = json.load(open(sys.argv[2]))
 t = [float(r["time"]) for r in rows]
 col = lambda k: [float(r[k]) for r in rows]
 yc, vy, circ = col("centroid_y"), col("velocity_y"), col("circularity")
-iv = max(range(len(vy)), key=vy.__getitem__)
-ic = min(range(len(circ)), key=circ.__getitem__)
+vmax, t_vmax = extremum(t, vy, "max")    # the vertex of a parabola through the samples near the extreme
+cmin, t_cmin = extremum(t, circ, "min")
 whole = status.get("state") == "done" and t[-1] >= 3.0 - 1e-9
 print()
 print(f"Run {status.get('state')} at t = {float(status.get('time', t[-1])):.4g}"
@@ -72,8 +74,8 @@ if t[-1] >= 3.0 - 1e-9:
     line("centroid y(3)", y3, 1.0813)
 else:
     print(f"{'centroid y(3)':<30}{'n/a':>10}{1.0813:>10.4f}{'':>11}   not reached; y = {yc[-1]:.4f} at t = {t[-1]:.4g}")
-line("max rise velocity", vy[iv], 0.2417, t[iv], 0.9213)
-line("min circularity", circ[ic], 0.9013, t[ic], 1.9041)
+line("max rise velocity", vmax, 0.2417, t_vmax, 0.9213)
+line("min circularity", cmin, 0.9013, t_cmin, 1.9041)
 if status.get("state") == "failed":
     print("(the last snapshots before a numerical failure may already be off: see the plots)")
 EOF

@@ -22,6 +22,8 @@ import shutil
 import subprocess
 import sys
 
+from series_extrema import extremum
+
 POSTPROC = "mlpgr-postproc"
 SCRATCH = "."  # CSV files written for the report (WORK/report)
 PARTIAL = "\u2020"  # marks a value measured on a run that did not reach its end
@@ -266,10 +268,12 @@ def bubble_measure(job):
     gas, _ = fluid_of_region(job.case, "circle")
     rows = postproc_csv(job.scratch("metrics.csv"), "metrics", job.run, "--fluid", gas)
     t, yc, vy, circ = (column(rows, k) for k in ("time", "centroid_y", "velocity_y", "circularity"))
-    iv = max(range(len(vy)), key=lambda i: vy[i])
-    ic = min(range(len(circ)), key=lambda i: circ[i])
+    vmax, t_vmax = extremum(t, vy, "max")
+    cmin, t_cmin = extremum(t, circ, "min")
     return {"centroid_y3": interp(t, yc, 3.0) if t[-1] >= 3.0 - 1e-9 else None,
-            "vmax": vy[iv], "t_vmax": t[iv], "cmin": circ[ic], "t_cmin": t[ic],
+            "vmax": vmax, "t_vmax": t_vmax, "cmin": cmin, "t_cmin": t_cmin,
+            "vmax_sample": max(zip(vy, t)), "cmin_sample": min(zip(circ, t)),
+            "from_interface": all(r.get("from_interface") == "1" for r in rows),
             "metrics": job.scratch("metrics.csv"), "t_last": t[-1]}
 
 
@@ -277,8 +281,12 @@ def bubble(jobs, sec, reference_dir):
     sec.lines += ["## bubble-hysing-tc1", "",
                   "Rising bubble, Hysing et al. (2009) test case 1: domain [0,1] x [0,2], liquid rho 1000, mu 10, "
                   "bubble rho 100, mu 1, radius 0.25 at (0.5, 0.5), sigma 24.5, g = 0.98, to t = 3. Measured with "
-                  "`mlpgr-postproc metrics --fluid gas` (centroid, mean vertical velocity of the bubble's particles, "
-                  "circularity of the reconstructed interface). Reference: TP2D, the benchmark's finest result. "
+                  "`mlpgr-postproc metrics --fluid gas` on the region inside the closed polygon through the interface "
+                  "particles (docs/postproc.md): its centroid, its circularity, and the mean vertical velocity over "
+                  "it (area average of the particles' velocity). The max rise velocity and the min circularity, "
+                  "values and times, are the vertex of the least-squares parabola through the snapshots (every "
+                  "0.01) within 0.1 of the extreme one (scripts/series_extrema.py); the extreme snapshots "
+                  "themselves are listed under the table. Reference: TP2D, the benchmark's finest result. "
                   "Acceptance at dx = 1/80: centroid y(3) within 1 %, max rise velocity within 3 % and its time "
                   "within 0.05, min circularity within 1 %; the three resolutions converge (the differences between "
                   "successive resolutions shrink: judged on 1/40, 1/60 and 1/80; the stretch resolution 1/160 is "
@@ -355,6 +363,13 @@ def bubble(jobs, sec, reference_dir):
         sec.lines += ["Not judged: the differences over the halvings 1/40 -> 1/80 -> 1/160 (equal steps in "
                       "log dx, unlike 1/40 -> 1/60 -> 1/80): " +
                       "; ".join(f"{t} {fmt(a, 2)} -> {fmt(b, 2)}" for t, a, b in halving) + ".", ""]
+    samples = [f"dx = {x}: max rise velocity {fmt(m['vmax_sample'][0], 5)} at t = {m['vmax_sample'][1]:.4f}, "
+               f"min circularity {fmt(m['cmin_sample'][0], 5)} at t = {m['cmin_sample'][1]:.4f}"
+               + ("" if m["from_interface"] else " (some snapshots measured from particle volumes: the interface "
+                  "did not close)")
+               for m, x in zip(meas, labels) if "vmax_sample" in m]
+    if samples:
+        sec.lines += ["The extreme snapshots: " + "; ".join(samples) + ".", ""]
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:

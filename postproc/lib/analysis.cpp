@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -198,6 +199,178 @@ double region_perimeter(std::span<const Vec2> positions, std::span<const double>
   return perimeter;
 }
 
+InterfaceRegion interface_region(const store::Snapshot& s, std::uint8_t phase, double spacing) {
+  InterfaceRegion out;
+  // 1. Interface points, with the ones closer than 0.3 spacing merged into their mean.
+  std::vector<Vec2> raw;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] == Kind::fluid && s.interface[i] != 0) raw.push_back(s.position[i]);
+  }
+  if (raw.size() < 4) return out;
+  const double merge = 0.3 * spacing, reach = 3.0 * spacing;
+  std::vector<Vec2> pts;
+  {
+    const PointGrid g(raw, merge, 0.0);
+    std::vector<char> taken(raw.size(), 0);
+    for (std::size_t i = 0; i < raw.size(); ++i) {
+      if (taken[i]) continue;
+      Vec2 sum{0.0, 0.0};
+      int n = 0;
+      g.for_each_near(raw[i], merge, [&](std::size_t j, const Vec2&) {
+        if (taken[j]) return;
+        taken[j] = 1;
+        sum += raw[j];
+        ++n;
+      });
+      pts.push_back(sum / n);
+    }
+  }
+  const std::size_t n = pts.size();
+  if (n < 4) return out;
+  // 2. Two curve neighbours per point: the nearest, and the nearest seen under more than 60 degrees
+  // from it.
+  const PointGrid g(pts, reach, 0.0);
+  constexpr std::size_t none = static_cast<std::size_t>(-1);
+  std::vector<std::array<std::size_t, 2>> nb(n, {none, none});
+  for (std::size_t i = 0; i < n; ++i) {
+    double best = std::numeric_limits<double>::infinity();
+    Vec2 da{0.0, 0.0};
+    g.for_each_near(pts[i], reach, [&](std::size_t j, const Vec2& d) {
+      if (j != i && d.squaredNorm() < best) {
+        best = d.squaredNorm();
+        nb[i][0] = j;
+        da = d;
+      }
+    });
+    if (nb[i][0] == none) return out;
+    best = std::numeric_limits<double>::infinity();
+    g.for_each_near(pts[i], reach, [&](std::size_t j, const Vec2& d) {
+      if (j == i || j == nb[i][0]) return;
+      if (d.dot(da) < 0.5 * d.norm() * da.norm() && d.squaredNorm() < best) {
+        best = d.squaredNorm();
+        nb[i][1] = j;
+      }
+    });
+    if (nb[i][1] == none) return out;
+  }
+  const auto links = [&](std::size_t a, std::size_t b) { return nb[a][0] == b || nb[a][1] == b; };
+  // 3. Loops: follow the links; every link must be mutual and every loop must close.
+  std::vector<char> seen(n, 0);
+  for (std::size_t start = 0; start < n; ++start) {
+    if (seen[start]) continue;
+    std::vector<std::size_t> loop{start};
+    seen[start] = 1;
+    std::size_t prev = start, cur = nb[start][0];
+    while (cur != start) {
+      if (seen[cur] || !links(cur, prev)) return out;
+      seen[cur] = 1;
+      loop.push_back(cur);
+      const std::size_t next = nb[cur][0] == prev ? nb[cur][1] : nb[cur][0];
+      prev = cur;
+      cur = next;
+    }
+    if (!links(start, prev) || loop.size() < 4) return out;
+    std::vector<Vec2> poly;
+    poly.reserve(loop.size());
+    for (const auto k : loop) poly.push_back(pts[k]);
+    out.loops.push_back(std::move(poly));
+  }
+  // 4. Orientation: the fluid of `phase` on the left, by the vote of the nearby non-interface particles.
+  std::vector<Vec2> bulk;
+  std::vector<char> mine;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] != Kind::fluid || s.interface[i] != 0) continue;
+    bulk.push_back(s.position[i]);
+    mine.push_back(s.phase[i] == phase ? 1 : 0);
+  }
+  const double vote_r = 1.5 * spacing;
+  const PointGrid bg(bulk, vote_r, 0.0);
+  double area2 = 0.0;
+  Vec2 moment6{0.0, 0.0};
+  for (auto& poly : out.loops) {
+    const std::size_t m = poly.size();
+    long vote = 0;
+    for (std::size_t k = 0; k < m; ++k) {
+      const Vec2 t = poly[(k + 1) % m] - poly[(k + m - 1) % m];
+      const Vec2 left{-t.y(), t.x()};
+      bg.for_each_near(poly[k], vote_r, [&](std::size_t j, const Vec2& d) {
+        const bool on_left = d.dot(left) > 0.0;
+        vote += (on_left == (mine[j] != 0)) ? 1 : -1;
+      });
+    }
+    if (vote < 0) std::reverse(poly.begin(), poly.end());
+    for (std::size_t k = 0; k < m; ++k) {
+      const Vec2& a = poly[k];
+      const Vec2& b = poly[(k + 1) % m];
+      const double cr = a.x() * b.y() - b.x() * a.y();
+      area2 += cr;
+      moment6 += (a + b) * cr;
+      out.perimeter += (b - a).norm();
+    }
+  }
+  out.area = 0.5 * area2;
+  if (!(out.area > 0.0)) return out;
+  out.centroid = moment6 / (3.0 * area2);
+  out.closed = true;
+  return out;
+}
+
+Vec2 region_mean_velocity(const store::Snapshot& s, std::uint8_t phase, const std::vector<std::vector<Vec2>>& loops,
+                          double spacing) {
+  std::vector<Vec2> src, vel;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s.kind[i] == Kind::fluid && (s.phase[i] == phase || s.interface[i] != 0)) {
+      src.push_back(s.position[i]);
+      vel.push_back(s.velocity[i]);
+    }
+  }
+  const double h = 2.0 * spacing, step = 0.25 * spacing;
+  const PointGrid g(src, h, 0.0);
+  double y_lo = std::numeric_limits<double>::infinity(), y_hi = -y_lo;
+  for (const auto& poly : loops) {
+    for (const auto& p : poly) {
+      y_lo = std::min(y_lo, p.y());
+      y_hi = std::max(y_hi, p.y());
+    }
+  }
+  Vec2 sum{0.0, 0.0};
+  double weight = 0.0;
+  std::vector<double> xs;
+  const long rows = static_cast<long>(std::ceil((y_hi - y_lo) / step));
+  for (long r = 0; r < rows; ++r) {
+    const double y = y_lo + (static_cast<double>(r) + 0.5) * step;
+    xs.clear();
+    for (const auto& poly : loops) {
+      for (std::size_t k = 0; k < poly.size(); ++k) {
+        const Vec2& a = poly[k];
+        const Vec2& b = poly[(k + 1) % poly.size()];
+        if ((a.y() <= y) != (b.y() <= y)) xs.push_back(a.x() + (y - a.y()) / (b.y() - a.y()) * (b.x() - a.x()));
+      }
+    }
+    std::sort(xs.begin(), xs.end());
+    for (std::size_t k = 0; k + 1 < xs.size(); k += 2) {
+      const double width = xs[k + 1] - xs[k];
+      const long cells = std::max(1L, static_cast<long>(std::ceil(width / step)));
+      const double w_cell = width / static_cast<double>(cells) * step;
+      for (long c = 0; c < cells; ++c) {
+        const Vec2 x{xs[k] + (static_cast<double>(c) + 0.5) * width / static_cast<double>(cells), y};
+        double sw = 0.0;
+        Vec2 su{0.0, 0.0};
+        g.for_each_near(x, h, [&](std::size_t j, const Vec2& d) {
+          const double w = quartic_weight(d.norm() / h);
+          sw += w;
+          su += w * vel[j];
+        });
+        if (sw > 0.0) {
+          sum += w_cell * su / sw;
+          weight += w_cell;
+        }
+      }
+    }
+  }
+  return weight > 0.0 ? Vec2(sum / weight) : Vec2(0.0, 0.0);
+}
+
 FluidMetrics fluid_metrics(const store::Snapshot& s, std::uint8_t phase, double spacing) {
   FluidMetrics m;
   std::vector<Vec2> pts;
@@ -224,6 +397,15 @@ FluidMetrics fluid_metrics(const store::Snapshot& s, std::uint8_t phase, double 
                      std::to_string(phase));
   }
   m.area = volume * spacing * spacing;
+  const InterfaceRegion region = interface_region(s, phase, spacing);
+  if (region.closed && std::abs(region.area - m.area) <= 0.1 * m.area) {
+    m.from_interface = true;
+    m.area = region.area;
+    m.centroid = region.centroid;
+    m.velocity = region_mean_velocity(s, phase, region.loops, spacing);
+    m.circularity = 2.0 * std::sqrt(std::numbers::pi * m.area) / region.perimeter;
+    return m;
+  }
   m.centroid = sx / volume;
   m.velocity = su / volume;
   const double perimeter = region_perimeter(pts, fraction, spacing);

@@ -29,18 +29,57 @@ double quartic_weight(double q);
 /// tests/postproc/metrics.cpp).
 double region_perimeter(std::span<const Vec2> positions, std::span<const double> in_region, double spacing);
 
-/// Every particle has the lattice volume spacing^2. The sharp interface passes through the centres of
-/// the interface particles (the engine's interface.hpp), so an interface particle puts half of its
-/// volume in each fluid; the others all of it in their own. Counting only the fluid's own particles
-/// leaves out a band of half a spacing along the interface: on the Hysing bubble at dx = 1/40 that made
-/// the mean velocity 10 % faster than d(centroid)/dt (the internal circulation runs down along the
-/// interface), with the half volumes they agree within 1.5 % (t = 0.3 to 0.9).
+/// The region of one fluid bounded by closed interface curves through its interface particles (the
+/// sharp interface of the engine's interface.hpp passes through their centres): a bubble or a drop.
+/// Built by interface_region below; `closed` false when the fluid's boundary is not made of closed
+/// interface curves only (it touches a wall, the interface wraps around a periodic axis, or the
+/// interface particles could not be chained), and then the rest is unset.
+struct InterfaceRegion {
+  bool closed = false;
+  std::vector<std::vector<Vec2>> loops;  ///< closed polygons, each with the fluid on its left
+  double area = 0.0;                     ///< sum of the loops' signed (shoelace) areas
+  Vec2 centroid{0.0, 0.0};               ///< first moments of the loops over `area`
+  double perimeter = 0.0;                ///< total length of the loops
+};
+
+/// Chains the interface particles (fluid, flagged interface, every phase) into closed polygons:
+/// interface particles closer than 0.3 spacing are first merged into their mean (pairs bunched along
+/// the interface); each point's two curve neighbours are its nearest point and the nearest one seen
+/// under more than 60 degrees from it (within 3 spacing), and every link must be mutual. Each loop is
+/// oriented so that the fluid of `phase` lies on its left, by a vote of the non-interface fluid
+/// particles within 1.5 spacing of its vertices. closed = false when a point has no two neighbours, a
+/// link is not mutual, a loop has fewer than 4 points, or the summed area is not positive.
+InterfaceRegion interface_region(const store::Snapshot& s, std::uint8_t phase, double spacing);
+
+/// Mean velocity over the region inside `loops` (closed polygons, fluid on the left), the area
+/// average of Hysing et al.'s U_c = int u dA / int 1 dA: strips of height spacing / 4 across the
+/// region (even-odd rule on the loops' edges), each cut into cells of at most spacing / 4 at whose
+/// centres the velocity is the Shepard average (quartic weight, radius 2 spacing) of the fluid
+/// particles of `phase` and the interface particles. Cells with no such particle within reach are
+/// left out. Returns (0, 0) when no cell has one.
+Vec2 region_mean_velocity(const store::Snapshot& s, std::uint8_t phase, const std::vector<std::vector<Vec2>>& loops,
+                          double spacing);
+
+/// When the fluid is a region bounded by closed interface curves (interface_region, with an area
+/// within 10 % of the particle volume below), area, centroid and circularity are those of the
+/// polygons and the velocity is region_mean_velocity: the quantities of the region the sharp
+/// interface encloses. Otherwise (open interfaces, walls, periodic wrap) every particle has the
+/// lattice volume spacing^2, and an interface particle puts half of its volume in each fluid (the
+/// interface passes through its centre); the others all of it in their own.
+///
+/// Why the polygons when they exist: the particles' volumes are not spacing^2 once the layout has
+/// rings conforming to the interface, so the particle volume of a remeshed bubble changes at every
+/// remeshing. On the Hysing bubble at dx = 1/40 (a snapshot every step to t = 1.15) each remeshing
+/// moved the particle centroid by rms 1.8e-3 and the particle mean velocity by 2.0e-3, against
+/// 2.3e-5 and 1.4e-4 for the polygons' centroid and the area-averaged velocity, which show no jump at
+/// remeshings (no larger than between them).
 struct FluidMetrics {
-  double area = 0.0;        ///< the fluid's particle volume: (own particles + interface particles / 2) x spacing^2
-  Vec2 centroid{0.0, 0.0};  ///< volume-weighted mean particle position
-  Vec2 velocity{0.0, 0.0};  ///< volume-weighted mean particle velocity
-  double circularity = 0.0; ///< 2 sqrt(pi area) / region_perimeter (Hysing et al. 2009)
+  double area = 0.0;        ///< polygon area, or (own particles + interface particles / 2) x spacing^2
+  Vec2 centroid{0.0, 0.0};  ///< polygon centroid, or volume-weighted mean particle position
+  Vec2 velocity{0.0, 0.0};  ///< region_mean_velocity, or volume-weighted mean particle velocity
+  double circularity = 0.0; ///< 2 sqrt(pi area) / perimeter (polygon length, or region_perimeter)
   double max_speed = 0.0;   ///< largest |u| over all fluid particles of every phase
+  bool from_interface = false;  ///< true: area, centroid, velocity, circularity from the polygons
 };
 
 /// Metrics of the fluid particles (kind fluid) of `phase` in snapshot `s`. Walls and dummies are ignored

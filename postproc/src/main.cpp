@@ -118,7 +118,8 @@ int main(int argc, char** argv) {
   {
     auto* sc = app.add_subcommand("metrics", "per snapshot: area, centroid, mean velocity and circularity of one fluid, "
                                              "max particle speed; CSV time,area,centroid_x,centroid_y,velocity_x,"
-                                             "velocity_y,circularity,max_speed");
+                                             "velocity_y,circularity,max_speed,from_interface (1: the region inside closed interface curves, "
+                                             "0: particle volumes; docs/postproc.md)");
     auto dir = std::make_shared<std::string>();
     auto fluid = std::make_shared<std::string>();
     auto out = std::make_shared<std::string>();
@@ -130,12 +131,13 @@ int main(int argc, char** argv) {
         const RunDir run(*dir);
         const auto phase = run.phase_of(*fluid);
         auto os = csv();
-        os << "time,area,centroid_x,centroid_y,velocity_x,velocity_y,circularity,max_speed\n";
+        os << "time,area,centroid_x,centroid_y,velocity_x,velocity_y,circularity,max_speed,from_interface\n";
         for (std::size_t i = 0; i < run.snapshot_files().size(); ++i) {
           const auto s = run.read(i);
           const auto m = fluid_metrics(s, phase, run.spacing());
           os << s.header.time << ',' << m.area << ',' << m.centroid.x() << ',' << m.centroid.y() << ','
-             << m.velocity.x() << ',' << m.velocity.y() << ',' << m.circularity << ',' << m.max_speed << '\n';
+             << m.velocity.x() << ',' << m.velocity.y() << ',' << m.circularity << ',' << m.max_speed << ','
+             << (m.from_interface ? 1 : 0) << '\n';
         }
         emit(*out, os.str());
       };

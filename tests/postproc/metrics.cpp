@@ -134,7 +134,7 @@ TEST(MetricsCli, TranslatedCircle) {
   ASSERT_EQ(synth::run_command(synth::exe() + " metrics " + tmp.path.string() + " --fluid gas", &out), 0) << out;
   std::string header;
   const auto rows = synth::parse_csv(out, &header);
-  EXPECT_EQ(header, "time,area,centroid_x,centroid_y,velocity_x,velocity_y,circularity,max_speed");
+  EXPECT_EQ(header, "time,area,centroid_x,centroid_y,velocity_x,velocity_y,circularity,max_speed,from_interface");
   ASSERT_EQ(rows.size(), 3u);
   for (int k = 0; k < 3; ++k) {
     const auto& r = rows[static_cast<std::size_t>(k)];
@@ -150,6 +150,7 @@ TEST(MetricsCli, TranslatedCircle) {
     // Radius 0.2 at dx = 1/64 (12.8 dx): the circle test above gives 0.3 % at 20 dx; allow 0.5 % here.
     EXPECT_NEAR(r[6], 1.0, 5e-3);
     EXPECT_DOUBLE_EQ(r[7], 2.0);
+    EXPECT_EQ(r[8], 0.0);  // no interface particle: particle volumes
   }
   // --out writes the same text to a file.
   const auto file = tmp.path / "m.csv";

@@ -370,6 +370,8 @@ TEST(RisingBubble, HysingQuantitiesToT3AtDx1Over40) {
   const Csv m = parse_csv(run_ok(pp + " metrics " + q(tmp / "run") + " --fluid gas"));
   ASSERT_FALSE(m.rows.empty());
   ASSERT_NEAR(m.rows.back()[m.col("time")], 3.0, 1e-9);
+  // Every snapshot measured on the closed interface polygon (the chaining held on the evolving bubble).
+  for (const auto& r : m.rows) EXPECT_EQ(r[m.col("from_interface")], 1.0) << "t = " << r[m.col("time")];
   for (const double t : {0.5, 1.0, 2.0}) {
     std::size_t best = 0;
     for (std::size_t k = 0; k < m.rows.size(); ++k) {
