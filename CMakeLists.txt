@@ -38,16 +38,21 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(CERF REQUIRED IMPORTED_TARGET libcerf)
 find_path(VALIJSON_INCLUDE_DIR valijson/schema.hpp REQUIRED)
 
-# Version and git commit, for --version and the files we write.
-execute_process(COMMAND git describe --always --dirty --abbrev=12
-                WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-                OUTPUT_VARIABLE MLPGR_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT MLPGR_GIT_COMMIT)
-  set(MLPGR_GIT_COMMIT "unknown")
-endif()
-configure_file(cmake/version.hpp.in "${CMAKE_BINARY_DIR}/generated/mlpgr/version.hpp" @ONLY)
+# Version and git commit, for --version and the files we write: at configure time, and again at
+# every build (cmake/version.cmake).
+set(MLPGR_VERSION_SOURCE "${CMAKE_CURRENT_SOURCE_DIR}")
+set(MLPGR_VERSION_IN "${CMAKE_CURRENT_SOURCE_DIR}/cmake/version.hpp.in")
+set(MLPGR_VERSION_OUT "${CMAKE_BINARY_DIR}/generated/mlpgr/version.hpp")
+include(cmake/version.cmake)
+add_custom_target(mlpgr_version ALL
+                  COMMAND ${CMAKE_COMMAND} -DMLPGR_VERSION_SOURCE=${MLPGR_VERSION_SOURCE} -DMLPGR_VERSION_IN=${MLPGR_VERSION_IN}
+                          -DMLPGR_VERSION_OUT=${MLPGR_VERSION_OUT} -DPROJECT_VERSION=${PROJECT_VERSION}
+                          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/version.cmake
+                  BYPRODUCTS "${MLPGR_VERSION_OUT}"
+                  VERBATIM)
 
 add_subdirectory(engine)
+add_dependencies(mlpgr_engine mlpgr_version)
 add_subdirectory(runner)
 add_subdirectory(postproc)
 
