@@ -21,3 +21,8 @@ endforeach()
 add_test(NAME slurm_requeue_bit_exact
          COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/slurm/run.sh" "${CMAKE_BINARY_DIR}" "${CMAKE_SOURCE_DIR}")
 set_tests_properties(slurm_requeue_bit_exact PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+
+# scripts/series_extrema.py (the extremes of the Hysing series in validate_report.py, bench_case.py
+# and quickstart.sh) against exact answers, with Debian's Python.
+add_test(NAME series_extrema COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/scripts/series_extrema.py")
+set_tests_properties(series_extrema PROPERTIES LABELS unit)
