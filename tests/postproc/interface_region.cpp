@@ -132,6 +132,54 @@ TEST(InterfaceRegion, MeanVelocityIsTheAreaAverage) {
   }
 }
 
+TEST(InterfaceRegion, TwoBubblesAreTwoLoops) {
+  // Two disjoint disks of radii 0.2 and 0.12 (a bubble that broke up): two loops, the area the sum of
+  // the two inscribed polygons', the centroid their area-weighted mean, the velocity the
+  // area-weighted mean of the two bubbles' uniform velocities.
+  const double dx = 1.0 / 80.0;
+  const Vec2 c1{0.3, 0.35}, c2{0.72, 0.68};
+  const double r1 = 0.2, r2 = 0.12;
+  const Vec2 u1{0.0, 0.3}, u2{0.1, -0.2};
+  const int n1 = static_cast<int>(std::lround(2.0 * std::numbers::pi * r1 / dx));
+  const int n2 = static_cast<int>(std::lround(2.0 * std::numbers::pi * r2 / dx));
+  Snapshot s;
+  for (int j = 0; j < 80; ++j) {
+    for (int i = 0; i < 80; ++i) {
+      const Vec2 x{(i + 0.5) * dx, (j + 0.5) * dx};
+      const double d1 = (x - c1).norm() - r1, d2 = (x - c2).norm() - r2;
+      if (std::abs(d1) < 0.5 * dx || std::abs(d2) < 0.5 * dx) continue;
+      const bool in1 = d1 < 0.0, in2 = d2 < 0.0;
+      add(s, x, in1 ? u1 : (in2 ? u2 : Vec2::Zero()), in1 || in2 ? 0 : 1, false);
+    }
+  }
+  for (int k = 0; k < n1; ++k) {
+    const double a = 2.0 * std::numbers::pi * k / n1;
+    add(s, c1 + r1 * Vec2{std::cos(a), std::sin(a)}, u1, 1, true);
+  }
+  for (int k = 0; k < n2; ++k) {
+    const double a = 0.2 + 2.0 * std::numbers::pi * k / n2;
+    add(s, c2 + r2 * Vec2{std::cos(a), std::sin(a)}, u2, 1, true);
+  }
+  const double a1 = 0.5 * n1 * r1 * r1 * std::sin(2.0 * std::numbers::pi / n1);
+  const double a2 = 0.5 * n2 * r2 * r2 * std::sin(2.0 * std::numbers::pi / n2);
+  const auto reg = interface_region(s, 0, dx);
+  ASSERT_TRUE(reg.closed);
+  EXPECT_EQ(reg.loops.size(), 2u);
+  EXPECT_NEAR(reg.area, a1 + a2, 1e-13);
+  const Vec2 c = (a1 * c1 + a2 * c2) / (a1 + a2);
+  EXPECT_NEAR(reg.centroid.x(), c.x(), 1e-13);
+  EXPECT_NEAR(reg.centroid.y(), c.y(), 1e-13);
+  // The velocity: uniform inside each bubble, but the Shepard average mixes the two only where
+  // both are within 2 dx of a cell (they are 0.19 apart: nowhere), so the mean is exact up to the
+  // strips' area quadrature (O(step^2) of each bubble's area).
+  const Vec2 u = region_mean_velocity(s, 0, reg.loops, dx);
+  const Vec2 exact = (a1 * u1 + a2 * u2) / (a1 + a2);
+  std::cout << "two bubbles: mean velocity (" << u.x() << ", " << u.y() << "), exact (" << exact.x() << ", "
+            << exact.y() << ")\n";
+  EXPECT_NEAR(u.x(), exact.x(), 1e-3 * 0.1);
+  EXPECT_NEAR(u.y(), exact.y(), 1e-3 * 0.5);
+}
+
 TEST(InterfaceRegion, OpenOrBrokenInterfacesFallBack) {
   const double dx = 1.0 / 40.0;
   // A flat interface row from side to side: no closed loop.
