@@ -267,13 +267,14 @@ def bubble_measure(job):
     `mlpgr-postproc metrics` of the bubble's fluid."""
     gas, _ = fluid_of_region(job.case, "circle")
     rows = postproc_csv(job.scratch("metrics.csv"), "metrics", job.run, "--fluid", gas)
-    t, yc, vy, circ = (column(rows, k) for k in ("time", "centroid_y", "velocity_y", "circularity"))
+    t, yc, vy, circ, area = (column(rows, k) for k in ("time", "centroid_y", "velocity_y", "circularity", "area"))
     vmax, t_vmax = extremum(t, vy, "max")
     cmin, t_cmin = extremum(t, circ, "min")
     return {"centroid_y3": interp(t, yc, 3.0) if t[-1] >= 3.0 - 1e-9 else None,
             "vmax": vmax, "t_vmax": t_vmax, "cmin": cmin, "t_cmin": t_cmin,
             "vmax_sample": max(zip(vy, t)), "cmin_sample": min(zip(circ, t)),
             "from_interface": all(r.get("from_interface") == "1" for r in rows),
+            "area": (area[0], area[-1]),
             "metrics": job.scratch("metrics.csv"), "t_last": t[-1]}
 
 
@@ -370,6 +371,13 @@ def bubble(jobs, sec, reference_dir):
                for m, x in zip(meas, labels) if "vmax_sample" in m]
     if samples:
         sec.lines += ["The extreme snapshots: " + "; ".join(samples) + ".", ""]
+    areas = [f"dx = {x}: {m['area'][0]:.5f} -> {m['area'][1]:.5f} ({pct(m['area'][1] / m['area'][0] - 1.0)}"
+             f"{'' if j.complete else ', at the last snapshot'})"
+             for j, m, x in zip(runs, meas, labels) if "area" in m]
+    if areas:
+        sec.lines += ["Not judged: the bubble's area (the polygon's; pi / 16 = 0.19635) at t = 0 and at t = 3: " +
+                      "; ".join(areas) + ". The growth converges with dx; docs/method.md §7 says what it does "
+                      "not come from.", ""]
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:
