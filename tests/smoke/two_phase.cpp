@@ -339,10 +339,11 @@ TEST(SquareDroplet, RelaxesToTheLaplaceCircleAt40PerEdge) {
 
 // Rising bubble (Hysing et al. 2009, test case 1; validation.md) at dx = 1/40, the manifest's
 // coarsest resolution (acceptance is at 1/80), over the whole benchmark, t = 0 to 3: the run must not
-// fail, and the benchmark quantities from `mlpgr-postproc metrics` against Hysing's (TP2D, the
-// values of validation.md): centroid y(3) within 1 % (measured +0.18 %), max rise velocity within
-// 5 % (+3.00 %) and its time within 0.1 (+0.043), min circularity within 2 % (+1.43 %; the
-// perimeter's smoothing over 3.75 dx makes even the initial circle 1.015 at this resolution).
+// fail, and the benchmark quantities from `mlpgr-postproc metrics` (on the closed polygon through the
+// interface particles, in every snapshot) against Hysing's (TP2D, the values of validation.md):
+// centroid y(3) within 1 % (measured +0.22 %), max rise velocity within 5 % (largest snapshot:
+// +2.65 %) and its time within 0.1 (+0.013), min circularity within 2 % (+0.67 %; before the
+// polygons, the perimeter's smoothing over 3.75 dx gave +1.43 %).
 // The centroid also follows the MooNMD curve of ../shared/reference within 1 % at t = 0.5, 1, 2.
 TEST(RisingBubble, HysingQuantitiesToT3AtDx1Over40) {
   const fs::path ref_file = fs::path(MLPGR_SOURCE_DIR) / ".." / "shared" / "reference" / "hysing_c1g3l4.txt";
