@@ -73,7 +73,10 @@ def metrics(times, yc, vy, circ_times, circ):
     if times:
         m["y_c_end"] = yc[-1]
         m["t_end"] = times[-1]
-        m["v_max"], m["t_v_max"] = extremum(times, vy, "max")
+        try:
+            m["v_max"], m["t_v_max"] = extremum(times, vy, "max")
+        except ValueError:  # no finite velocity sample (a run that failed at once)
+            pass
     pairs = [(t, c) for t, c in zip(circ_times, circ) if math.isfinite(c) and t > 0.0]
     if pairs:
         m["circ_min"], m["t_circ_min"] = extremum([p[0] for p in pairs], [p[1] for p in pairs], "min")
