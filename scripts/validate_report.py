@@ -376,8 +376,8 @@ def bubble(jobs, sec, reference_dir):
              for j, m, x in zip(runs, meas, labels) if "area" in m]
     if areas:
         sec.lines += ["Not judged: the bubble's area (the polygon's; pi / 16 = 0.19635) at t = 0 and at t = 3: " +
-                      "; ".join(areas) + ". The growth converges with dx; docs/method.md §7 says what it does "
-                      "not come from.", ""]
+                      "; ".join(areas) + ". The growth converges with dx; docs/method.md §7 traces it to a jump "
+                      "of the normal velocity across the interface after the projection.", ""]
     sec.lines += run_table(list(zip(runs, labels)), "dx") + [""]
     for m, x in zip(meas, labels):
         if "error" in m:
