@@ -33,7 +33,8 @@ double region_perimeter(std::span<const Vec2> positions, std::span<const double>
 /// sharp interface of the engine's interface.hpp passes through their centres): a bubble or a drop.
 /// Built by interface_region below; `closed` false when the fluid's boundary is not made of closed
 /// interface curves only (it touches a wall, the interface wraps around a periodic axis, or the
-/// interface particles could not be chained), and then the rest is unset.
+/// interface particles could not be chained), and then the other fields may hold what was built
+/// before the failure and are not to be used.
 struct InterfaceRegion {
   bool closed = false;
   std::vector<std::vector<Vec2>> loops;  ///< closed polygons, each with the fluid on its left
