@@ -281,7 +281,9 @@ const StepReport& Simulation::step(double max_dt) {
   //    added in the correction; since div g = 0 the PPE is unchanged and the wall Neumann condition
   //    on the total pressure is n . grad p = rho g . n (method-notes §1, §3.6). At interface
   //    particles the one-sided derivatives of both phases are kept for the jump conditions:
-  //    lap_side[i][a] = lap u_a, grad_side[i][a] = (grad u)_a.
+  //    lap_side[i][a] = lap u_a, grad_side[i][a] = (grad u)_a. A one-sided stencil with large
+  //    Laplacian weights widens, up to the neighbour list's r_s + R_I (viscous.hpp): at r_s = 2.5 dx
+  //    the capillary wave at 128 per wavelength blew up at t = 0.042 on such stencils.
   t0 = wall_clock();
   std::vector<Vec2> lap_u(n);
   velocity_laplacian(P, domain, nb, rs, lap_u);
@@ -300,7 +302,7 @@ const StepReport& Simulation::step(double max_dt) {
         for (int a = 0; a < 2; ++a) {
           // Too few particles of phase a on this side (a thin filament, an isolated particle):
           // both sides take the two-phase stencil, i.e. no jump from this particle's velocity.
-          if (!velocity_derivatives(P, domain, nb.of(i), i, a, rs, scratch, grad_side[i][a], lap_side[i][a])) {
+          if (!velocity_derivatives(P, domain, nb.of(i), i, a, rs, scratch, grad_side[i][a], lap_side[i][a], rs + ri)) {
             ++one_sided_fallbacks;
             velocity_derivatives(P, domain, nb.of(i), i, -1, rs, scratch, grad_side[i][a], lap_side[i][a]);
           }

@@ -1,5 +1,7 @@
 #include "mlpgr/viscous.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -33,10 +35,24 @@ bool one_sided_stencil(const ParticleSet& particles, const Domain& domain, std::
 }  // namespace
 
 bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
-                          std::size_t i, int phase, double support, VelocityScratch& s, Mat2& grad, Vec2& lap) {
+                          std::size_t i, int phase, double support, VelocityScratch& s, Mat2& grad, Vec2& lap,
+                          double max_support) {
   grad.setZero();
   lap.setZero();
   if (!one_sided_stencil(particles, domain, neighbours, i, phase, support, s)) return false;
+  const double bound = kMaxOneSidedLaplacianWeight / (support * support);
+  for (double radius = support; radius < max_support;) {
+    double weight = 0.0;
+    for (const double l : s.lap) weight += std::abs(l);
+    if (weight <= bound) break;
+    const double narrower = radius;
+    radius = std::min(1.1 * radius, max_support);
+    // The wider stencil holds the narrower one's points; should it still fail, keep the narrower.
+    if (!one_sided_stencil(particles, domain, neighbours, i, phase, radius, s)) {
+      one_sided_stencil(particles, domain, neighbours, i, phase, narrower, s);
+      break;
+    }
+  }
   const Vec2& ui = particles.velocity[i];
   for (std::size_t k = 0; k < s.used.size(); ++k) {
     const Vec2 du = particles.velocity[s.used[k]] - ui;

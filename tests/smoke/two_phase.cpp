@@ -232,6 +232,38 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
   EXPECT_LT(l2[0], 0.5 * l2[1]);
 }
 
+// At equal densities and viscosities the two jump conditions are the same continuous problem
+// (Eq. 14 and the normal viscous stress jump vanish), so at 128 points per wavelength, where the
+// conforming layout's interface row wanders 1.3 dx across the lattice rows, the high-viscosity run
+// must follow the low-viscosity one. Before its one-sided stencils widened (viscous.hpp) it did
+// not: max speed 1.28 at step 8 (t = 0.004) against 0.0014, and it failed at t = 0.042. Measured since,
+// to t = 0.02 (40 steps): 0.00691 and 0.00690 at the end, at most 0.14 % apart. Bound: within 5 %
+// of the low-viscosity run at every step.
+TEST(JumpCondition, HighViscosityFollowsLowViscosityAt128PerWavelength) {
+  TempDir tmp("hv-128");
+  Csv h[2];
+  int k = 0;
+  for (const std::string jc : {"high-viscosity", "low-viscosity"}) {
+    std::ostringstream cmd;
+    cmd << q(bin("mlpgr-runner")) << " run " << q(case_file("capillary-wave")) << " --out " << q(tmp / jc)
+        << " --quiet --threads 2 --set particles.spacing=0.0078125 --set method.jump_condition=" << jc
+        << " --set time.end=0.02 --set output.snapshot_interval=0.02";
+    run_ok(cmd.str());
+    h[k++] = read_csv(tmp / jc / "history.csv");
+  }
+  ASSERT_EQ(h[0].rows.size(), h[1].rows.size());
+  ASSERT_GT(h[0].rows.size(), 30u);
+  const std::size_t c = h[0].col("max_speed");
+  double worst = 0.0;
+  for (std::size_t r = 1; r < h[0].rows.size(); ++r) {
+    worst = std::max(worst, std::abs(h[0].rows[r][c] / h[1].rows[r][c] - 1.0));
+  }
+  std::printf("capillary wave, 128 per wavelength, nu = 0.01, t <= 0.02: max speed HV %.5f, LV %.5f at the end; "
+              "largest relative difference %.4f\n",
+              h[0].rows.back()[c], h[1].rows.back()[c], worst);
+  EXPECT_LT(worst, 0.05);
+}
+
 // A resumed two-phase run equals an uninterrupted one (the interface flags, wall phases and the
 // second pressures are part of the checkpoint): rayleigh-taylor at 30 x 60 to t = 1, once straight
 // through and once stopped by SIGTERM after its fifth step and resumed; every history column but

@@ -36,8 +36,23 @@ struct VelocityScratch {
 /// `support`, centred at i (whatever i's own phase: an interface particle lies on the interface and
 /// its velocity is shared by both phases). grad(a, b) = d u_a / d x_b. Returns false (outputs zero)
 /// when the stencil is singular.
+///
+/// With max_support > support, a stencil whose Laplacian weights are large, sum_k |l_k| >
+/// kMaxOneSidedLaplacianWeight / support^2, is built again over 1.1 times the radius, up to
+/// max_support (the neighbour list must reach it), until its weights fall below that bound; the
+/// last one built is kept. Such stencils have their phase's particles in about two rows along the
+/// interface, so the quadratic's normal second derivative rests on a small offset between them and
+/// amplifies velocity noise: on the capillary wave at 128 per wavelength (conforming layout, where
+/// the interface row wanders 1.3 dx across the lattice rows) 32 of the 256 one-sided stencils
+/// summed to 27 to 1426 / dx^2 at 2.5 dx, against 3.4 to 6.5 for the rest and at most 5.8 at 64
+/// per wavelength, and the high-viscosity jump terms built on them blew the run up at t = 0.042.
 bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
-                          std::size_t i, int phase, double support, VelocityScratch& scratch, Mat2& grad, Vec2& lap);
+                          std::size_t i, int phase, double support, VelocityScratch& scratch, Mat2& grad, Vec2& lap,
+                          double max_support = 0.0);
+
+/// The bound of velocity_derivatives' widening, in units of 1 / support^2: 20 / dx^2 at the
+/// default support of 2.5 dx, three to four times a lattice stencil's sum (about 5.5 / dx^2).
+inline constexpr double kMaxOneSidedLaplacianWeight = 125.0;
 
 /// Tangential-stress continuity, seed Eq. (9), at an interface particle i as an affine map of the
 /// velocities around it: u_i . t = sum_k weight_k . u_k + normal_weight (u_i . n), t = n rotated by
