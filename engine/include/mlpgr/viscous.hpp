@@ -41,11 +41,12 @@ struct VelocityScratch {
 /// kMaxOneSidedLaplacianWeight / support^2, is built again over 1.1 times the radius, up to
 /// max_support (the neighbour list must reach it), until its weights fall below that bound; the
 /// last one built is kept. Such stencils have their phase's particles in about two rows along the
-/// interface, so the quadratic's normal second derivative rests on a small offset between them and
-/// amplifies velocity noise: on the capillary wave at 128 per wavelength (conforming layout, where
-/// the interface row wanders 1.3 dx across the lattice rows) 32 of the 256 one-sided stencils
-/// summed to 27 to 1426 / dx^2 at 2.5 dx, against 3.4 to 6.5 for the rest and at most 5.8 at 64
-/// per wavelength, and the high-viscosity jump terms built on them blew the run up at t = 0.042.
+/// interface, so the quadratic's normal second derivative rests on the small bend of the interface
+/// row and amplifies velocity noise: on the capillary wave at 128 per wavelength (conforming layout,
+/// where the interface row wanders +-1.3 dx across the lattice rows) 32 of the 256 one-sided
+/// stencils summed to 27 to 1426 / dx^2 at 2.5 dx, against 3.4 to 12.8 for the rest (all but four
+/// below 6.6) and at most 5.8 at 64 per wavelength, and the high-viscosity jump terms built on them
+/// blew the run up at t = 0.042.
 bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
                           std::size_t i, int phase, double support, VelocityScratch& scratch, Mat2& grad, Vec2& lap,
                           double max_support = 0.0);
