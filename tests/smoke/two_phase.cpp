@@ -234,11 +234,11 @@ TEST(JumpCondition, HighAndLowViscosityDifferAndHighIsCloserToProsperetti) {
 
 // At equal densities and viscosities the two jump conditions are the same continuous problem
 // (Eq. 14 and the normal viscous stress jump vanish), so at 128 points per wavelength, where the
-// conforming layout's interface row wanders +-1.3 dx across the lattice rows, the high-viscosity run
-// must follow the low-viscosity one. Before its one-sided stencils widened (viscous.hpp) it did
-// not: max speed 1.28 at step 8 (t = 0.004) against 0.0014, and it failed at t = 0.042. Measured since,
-// to t = 0.02 (40 steps): 0.00691 and 0.00690 at the end, at most 0.14 % apart. Bound: within 5 %
-// of the low-viscosity run at every step.
+// conforming layout's interface row wanders +-1.3 dx across the lattice rows, the high-viscosity
+// run must follow the low-viscosity one. Before its one-sided stencils widened (viscous.hpp) it
+// did not: max speed 1.28 at step 8 (t = 0.004) against 0.0014, and it failed at t = 0.042.
+// Measured since, to t = 0.02 (40 steps): 0.00691 and 0.00690 at the end, at most 0.14 % apart.
+// Bound: within 5 % of the low-viscosity run at every step.
 TEST(JumpCondition, HighViscosityFollowsLowViscosityAt128PerWavelength) {
   TempDir tmp("hv-128");
   Csv h[2];
