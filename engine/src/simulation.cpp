@@ -797,10 +797,15 @@ const StepReport& Simulation::step(double max_dt) {
   ParticleSet next = P;
   bool gradient_failed = false;
   constexpr double gradient_max_condition = 30.0;
+  // The second-order position update (step 8) takes the velocity gradient with the same SFDI
+  // weights, kept per neighbour-list entry (zero where a neighbour is not in the stencil).
+  const bool second_order = spec_.method.position_update == PositionUpdate::second_order;
+  std::vector<Vec2> gradient_weight(second_order ? nb.indices.size() : 0, Vec2::Zero());
 #pragma omp parallel
   {
     std::vector<Vec2> offsets, coeff;
     std::vector<std::int32_t> used;
+    std::vector<std::int64_t> entry;
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       if (P.kind[i] != Kind::fluid) continue;
@@ -812,12 +817,15 @@ const StepReport& Simulation::step(double max_dt) {
       for (double radius = rg;; radius = std::min(1.25 * radius, rs + ri)) {
         offsets.clear();
         used.clear();
-        for (std::int32_t j : nb.of(i)) {
+        entry.clear();
+        for (std::int64_t k = nb.offsets[i]; k < nb.offsets[i + 1]; ++k) {
+          const std::int32_t j = nb.indices[k];
           if (ref(j, a).column < 0) continue;
           const Vec2 d = domain.delta(P.position[i], P.position[j]);
           if (d.squaredNorm() >= radius * radius) continue;
           offsets.push_back(d);
           used.push_back(j);
+          entry.push_back(k);
         }
         coeff.resize(offsets.size());
         const bool last = radius >= rs + ri;
@@ -829,6 +837,9 @@ const StepReport& Simulation::step(double max_dt) {
         gradient_failed = true;
         continue;
       }
+      if (second_order) {
+        for (std::size_t k = 0; k < entry.size(); ++k) gradient_weight[entry[k]] = coeff[k];
+      }
       const double pi = pressure_of(static_cast<std::int32_t>(i), a);
       Vec2 gp = Vec2::Zero();
       for (std::size_t k = 0; k < used.size(); ++k) gp += coeff[k] * (pressure_of(used[k], a) - pi);
@@ -839,7 +850,33 @@ const StepReport& Simulation::step(double max_dt) {
   if (gradient_failed) throw NumericalError(where(state_, dt) + ": singular pressure-gradient stencil");
   apply_wall_velocity(next, walls_, domain, nb.offsets, nb.indices, rs);
 
-  // 8. Positions, x^{n+1} = x^n + dt u^{n+1} (method-notes §1), and the checks.
+  // 8. Positions. First order: x^{n+1} = x^n + dt u^{n+1} (method-notes §1). Second order (the
+  //    default, docs/method.md §1): x^{n+1} = x^n + dt u + (dt^2 / 2) (grad u) u with u = u^{n+1},
+  //    the Taylor form of the midpoint rule through the field u^{n+1}, made divergence-free on the
+  //    particles at x^n. The first-order map changes the area of a material region by
+  //    dt^2 int det(grad u) per step (a vortex grows); this one by O(dt^4) in a linear field. The
+  //    gradient has the correction's SFDI weights over the particle's own phase (dummies take their
+  //    wall particle's velocity); the term is capped at half of dt |u| where a stencil is poor.
+  std::vector<Vec2> displacement(n, Vec2::Zero());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (P.kind[i] != Kind::fluid) continue;
+    const Vec2 ui = next.velocity[i];
+    displacement[i] = dt * ui;
+    if (!second_order) continue;
+    Eigen::Matrix2d grad_u = Eigen::Matrix2d::Zero();  // (r, c): d u_r / d x_c
+    for (std::int64_t k = nb.offsets[i]; k < nb.offsets[i + 1]; ++k) {
+      const Vec2& w = gradient_weight[k];
+      if (w.x() == 0.0 && w.y() == 0.0) continue;
+      const std::int32_t j = nb.indices[k];
+      const Vec2& uj = P.kind[j] == Kind::dummy ? next.velocity[walls_.anchor[j]] : next.velocity[j];
+      grad_u += (uj - ui) * w.transpose();
+    }
+    Vec2 extra = (0.5 * dt * dt) * (grad_u * ui);
+    const double cap = 0.5 * dt * ui.norm();
+    if (extra.norm() > cap) extra *= cap / extra.norm();
+    displacement[i] += extra;
+  }
   for (std::int64_t i = 0; i < n; ++i) {
     const int own = P.phase[i];
     next.pressure[i] = pressure_of(static_cast<std::int32_t>(i), own);
@@ -852,7 +889,7 @@ const StepReport& Simulation::step(double max_dt) {
                            std::to_string(P.id[i]));
     }
     if (P.kind[i] != Kind::fluid) continue;
-    Vec2 xn = domain.wrap(P.position[i] + dt * next.velocity[i]);
+    Vec2 xn = domain.wrap(P.position[i] + displacement[i]);
     const bool outside = (!domain.periodic_x && (xn.x() < domain.min.x() || xn.x() > domain.max.x())) ||
                          (!domain.periodic_y && (xn.y() < domain.min.y() || xn.y() > domain.max.y()));
     if (outside) {

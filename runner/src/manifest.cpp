@@ -1096,6 +1096,9 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.tangential_stress = m.at("tangential_stress").get<bool>();
   spec.method.shifting_coefficient = m.at("shifting_coefficient").get<double>();
   spec.method.remesh_interval = m.at("remesh_interval").get<int>();
+  spec.method.position_update = m.at("position_update").get<std::string>() == "first-order"
+                                    ? PositionUpdate::first_order
+                                    : PositionUpdate::second_order;
   spec.method.solver_fallback = m.at("solver_fallback").get<bool>();
   spec.method.solver =
       m.at("solver").get<std::string>() == "umfpack"    ? LinearSolverKind::umfpack

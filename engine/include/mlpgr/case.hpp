@@ -74,6 +74,9 @@ enum class JumpCondition { high_viscosity, low_viscosity };
 /// (default, by measurement: docs/performance.md), BiCGSTAB with ILUT (method-notes §10), or the
 /// direct UMFPACK.
 enum class LinearSolverKind { gmres_amg, bicgstab_ilut, umfpack };
+/// The particle position update (`method.position_update`, docs/method.md §1): x + dt u^{n+1}
+/// (first order, the public MLPG_R code's), or with the second-order term (dt^2 / 2) (grad u) u.
+enum class PositionUpdate { second_order, first_order };
 /// How the MLPG_R row takes the pressure at the sub-domain centre (method-notes §3.5): by MLS,
 /// p^h(x_I), or as the row particle's own nodal unknown p_I.
 enum class CentreTerm { mls, nodal };
@@ -98,6 +101,7 @@ struct MethodOptions {
   bool tangential_stress = true;
   double shifting_coefficient = 2.0;  ///< A of D = A dx |u| dt
   int remesh_interval = 0;            ///< steps between remeshings (remeshing.hpp); 0: never
+  PositionUpdate position_update = PositionUpdate::second_order;
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
   LinearSolverKind solver = LinearSolverKind::gmres_amg;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
