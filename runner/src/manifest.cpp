@@ -1463,7 +1463,50 @@ ResolvedCase resolve_case(const json& manifest, const std::string& label) {
   return base;
 }
 
-std::string case_hash(const json& resolved) {
+namespace {
+constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "first-order"}};
+
+// The object holding the last component of a dotted path, and that component; nullptr when a
+// component on the way is missing or not an object.
+json* parent_of(json& doc, std::string_view path, std::string& last) {
+  json* cur = &doc;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t dot = path.find('.', start);
+    const std::string key(path.substr(start, dot == std::string_view::npos ? std::string_view::npos : dot - start));
+    if (!cur->is_object()) return nullptr;
+    if (dot == std::string_view::npos) {
+      last = key;
+      return cur;
+    }
+    if (!cur->contains(key)) return nullptr;
+    cur = &(*cur)[key];
+    start = dot + 1;
+  }
+}
+}  // namespace
+
+std::span<const LegacyKey> legacy_keys() { return kLegacyKeys; }
+
+std::vector<std::string> add_legacy_keys(json& resolved) {
+  std::vector<std::string> added;
+  for (const LegacyKey& k : kLegacyKeys) {
+    std::string last;
+    json* parent = parent_of(resolved, k.path, last);
+    if (parent == nullptr || parent->contains(last)) continue;
+    (*parent)[last] = std::string(k.value);
+    added.emplace_back(k.path);
+  }
+  return added;
+}
+
+std::string case_hash(const json& resolved_in) {
+  json resolved = resolved_in;
+  for (const LegacyKey& k : kLegacyKeys) {
+    std::string last;
+    json* parent = parent_of(resolved, k.path, last);
+    if (parent != nullptr && parent->contains(last) && (*parent)[last] == std::string(k.value)) parent->erase(last);
+  }
   // FNV-1a 64 (Fowler, Noll, Vo): offset basis 14695981039346656037, prime 1099511628211.
   std::uint64_t h = 14695981039346656037ULL;
   for (unsigned char c : resolved.dump()) {

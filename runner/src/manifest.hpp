@@ -102,7 +102,20 @@ void apply_set(nlohmann::json& manifest, std::string_view assignment, const std:
 /// Validates and resolves a parsed manifest (the steps after the overrides). Throws ManifestError.
 [[nodiscard]] ResolvedCase resolve_case(const nlohmann::json& manifest, const std::string& label);
 
-/// FNV-1a 64 of the compact dump, as 16 lowercase hex digits.
+/// A key added to the resolved case after run directories were first written, with the value that
+/// gives the behaviour of the versions before it: "method.position_update" = "first-order".
+struct LegacyKey {
+  std::string_view path;   ///< dotted, as in --set
+  std::string_view value;  ///< a JSON string value
+};
+[[nodiscard]] std::span<const LegacyKey> legacy_keys();
+
+/// Adds to a resolved case.json of an earlier version each legacy key it lacks, with its legacy
+/// value, so that the run goes on as it began; returns the dotted paths added.
+std::vector<std::string> add_legacy_keys(nlohmann::json& resolved);
+
+/// FNV-1a 64 of the compact dump, as 16 lowercase hex digits. Legacy keys at their legacy values
+/// are left out, so a case.json written before a key existed keeps its hash.
 [[nodiscard]] std::string case_hash(const nlohmann::json& resolved);
 
 }  // namespace mlpgr::runner

@@ -104,6 +104,21 @@ double plan_max_dt(const CaseSpec& spec, const State& s, double t_end) {
 
 std::string rel(const fs::path& p, const fs::path& root) { return fs::relative(p, root).generic_string(); }
 
+std::string legacy_value(const std::string& path) {
+  for (const LegacyKey& k : legacy_keys()) {
+    if (k.path == path) return std::string(k.value);
+  }
+  return {};
+}
+
+std::string legacy_message(const std::vector<std::string>& added) {
+  std::string msg = "case.json was written by a version without ";
+  for (std::size_t i = 0; i < added.size(); ++i) {
+    msg += (i == 0 ? "" : ", ") + added[i] + " (taken as \"" + legacy_value(added[i]) + "\")";
+  }
+  return msg + ": the run goes on as it began; a new run gets the present defaults";
+}
+
 bool only_end_time_differs(json a, json b) {
   for (json* j : {&a, &b}) {
     if (j->contains("time") && (*j)["time"].is_object()) (*j)["time"].erase("end");
@@ -144,7 +159,11 @@ class Session {
   const RunOptions& opt_;
   Log& log_;
   RunPaths paths_;
+  /// The stored case.json of a resume, with the legacy keys it lacks (legacy_note_ says which).
+  ResolvedCase load_stored_case();
+
   ResolvedCase resolved_;
+  std::string legacy_note_;  ///< logged once the log is open: a run begun by an earlier version
   bool fresh_ = false;
   FileLock lock_;
   std::optional<RunStatus> previous_status_;
@@ -166,6 +185,16 @@ class Session {
   const Clock::time_point session_start_ = Clock::now();
 };
 
+ResolvedCase Session::load_stored_case() {
+  const std::string text = read_text_file(paths_.case_json());
+  json stored = json::parse(text, nullptr, false);
+  if (stored.is_discarded() || !stored.is_object()) return load_case(paths_.case_json());  // its own message
+  const std::vector<std::string> added = add_legacy_keys(stored);
+  if (added.empty()) return load_case(paths_.case_json());
+  legacy_note_ = legacy_message(added);
+  return load_case_text(stored.dump(2) + "\n", paths_.case_json().string());
+}
+
 void Session::prepare_case() {
   const fs::path& dir = paths_.root;
   std::error_code ec;
@@ -174,7 +203,7 @@ void Session::prepare_case() {
     if (!fs::exists(paths_.case_json(), ec)) {
       throw InputError(dir.string() + ": not a run directory (no case.json)");
     }
-    resolved_ = load_case(paths_.case_json());
+    resolved_ = load_stored_case();
     fresh_ = false;
     return;
   }
@@ -205,11 +234,41 @@ void Session::prepare_case() {
   }
   const std::string stored_hash = case_hash(stored);
   if (stored_hash != resolved_.hash) {
+    // A run begun by an earlier version: its case.json lacks the keys added since. When the
+    // manifest does not set them either, the run goes on with their legacy values.
+    json completed = stored;
+    const std::vector<std::string> added = add_legacy_keys(completed);
+    std::vector<std::string> legacy_sets;
+    if (!added.empty()) {
+      const json raw = json::parse(read_text_file(opt_.manifest), nullptr, false);
+      for (const std::string& path : added) {
+        std::string pointer = "/" + path;
+        std::replace(pointer.begin(), pointer.end(), '.', '/');
+        const bool set_by_user =
+            std::any_of(sets.begin(), sets.end(), [&](const std::string& a) { return a.rfind(path + "=", 0) == 0; }) ||
+            (!raw.is_discarded() && raw.contains(json::json_pointer(pointer)));
+        if (!set_by_user) legacy_sets.push_back(path + "=" + legacy_value(path));
+      }
+    }
+    json compared = json::parse(resolved_.json);
+    if (!legacy_sets.empty()) {
+      std::vector<std::string> all = sets;
+      all.insert(all.end(), legacy_sets.begin(), legacy_sets.end());
+      ResolvedCase legacy = load_case(opt_.manifest, all);
+      if (legacy.hash == stored_hash) {
+        resolved_ = std::move(legacy);
+        legacy_note_ = legacy_message(added);
+        fresh_ = false;
+        return;
+      }
+      compared = json::parse(legacy.json);
+    }
     std::string msg = dir.string() + ": holds a run of a different case (case.json: " +
                       stored.value("name", std::string("?")) + ", hash " + stored_hash + "; " +
                       opt_.manifest.string() + " resolves to hash " + resolved_.hash +
                       "). Nothing was touched";
-    if (only_end_time_differs(stored, json::parse(resolved_.json))) {
+    if (!added.empty()) msg += ". " + legacy_message(added).substr(0, legacy_message(added).find(':'));
+    if (only_end_time_differs(completed, compared)) {
       msg += ". Only time.end differs: to change the end of that run, use `mlpgr-runner resume " +
              dir.string() + " --end-time T`";
     } else {
@@ -239,6 +298,7 @@ void Session::take_directory() {
             std::to_string(::getpid()) + " on " + host_name() + ", " + now_iso8601() + ": " +
             (fresh_ ? "new run" : "resuming") + " in " + dir.string());
   if (!lock_.takeover_message().empty()) log_.warning(lock_.takeover_message());
+  if (!legacy_note_.empty()) log_.warning(legacy_note_);
   if (fresh_) {
     write_file_atomic(paths_.case_json(), resolved_.json);
     fs::create_directories(paths_.snapshots());

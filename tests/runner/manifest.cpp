@@ -689,6 +689,25 @@ TEST(ManifestHash, IsFnv1aOfTheSortedCompactDump) {
   EXPECT_EQ(mlpgr::runner::case_hash(doc), expected);
 }
 
+TEST(ManifestHash, ALegacyKeyAtItsLegacyValueIsLeftOut) {
+  // method.position_update came after run directories were first written: a case.json without it
+  // (first-order, the behaviour then) keeps its hash, and add_legacy_keys restores the value.
+  json legacy = json::parse(mlpgr::runner::resolve_case(base_manifest(), "a.json").json);
+  ASSERT_EQ(legacy["method"]["position_update"], "second-order");  // the default now
+  const std::string second = mlpgr::runner::case_hash(legacy);
+  legacy["method"]["position_update"] = "first-order";
+  const std::string first = mlpgr::runner::case_hash(legacy);
+  EXPECT_NE(first, second);
+  legacy["method"].erase("position_update");
+  EXPECT_EQ(mlpgr::runner::case_hash(legacy), first);
+  const std::vector<std::string> added = mlpgr::runner::add_legacy_keys(legacy);
+  ASSERT_EQ(added, std::vector<std::string>{"method.position_update"});
+  EXPECT_EQ(legacy["method"]["position_update"], "first-order");
+  EXPECT_TRUE(mlpgr::runner::add_legacy_keys(legacy).empty());
+  EXPECT_EQ(mlpgr::runner::resolve_case(legacy, "legacy.json").spec.method.position_update,
+            mlpgr::PositionUpdate::first_order);
+}
+
 TEST(ManifestHash, StableAndSensitiveToValuesOnly) {
   const std::string h0 = mlpgr::runner::resolve_case(base_manifest(), "a.json").hash;
   EXPECT_EQ(mlpgr::runner::resolve_case(base_manifest(), "b.json").hash, h0);

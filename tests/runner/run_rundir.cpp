@@ -226,6 +226,43 @@ TEST(RunDirectory, DifferentCaseIsRefusedAndNothingIsTouched) {
   EXPECT_EQ(tree(out), before);
 }
 
+TEST(RunDirectory, ARunBegunBeforeAKeyExistedGoesOnAsItBegan) {
+  // A case.json without method.position_update was written before that key existed, by a runner
+  // that moved particles by x + dt u: resume and run of the same manifest go on with
+  // "first-order", and say so; asking for the second-order update is another case.
+  TempDir tmp("rundir");
+  const fs::path out = tmp / "run", straight = tmp / "straight";
+  const std::vector<std::string> first = {"--set", "method.position_update=first-order"};
+  std::vector<std::string> quiet_first = first;
+  quiet_first.push_back("--quiet");
+  ASSERT_EQ(run(tank_args(out, quiet_first)).code, 0);
+  json stored = json::parse(read_file(out / "case.json"));
+  ASSERT_EQ(stored["method"]["position_update"], "first-order");
+  stored["method"].erase("position_update");
+  write_file(out / "case.json", stored.dump(2) + "\n");
+  const std::string note = "case.json was written by a version without method.position_update (taken as \"first-order\")";
+
+  Result r = run(tank_args(out));
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, note)) << r.output;
+  EXPECT_TRUE(contains(r.output, "already done")) << r.output;
+
+  const auto before = tree(out);
+  r = run(tank_args(out, {"--set", "method.position_update=second-order"}));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "holds a run of a different case")) << r.output;
+  EXPECT_TRUE(contains(r.output, "without method.position_update")) << r.output;
+  EXPECT_EQ(tree(out), before);
+
+  r = run({"resume", out.string(), "--end-time", "0.25", "--threads", "1"});
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, note)) << r.output;
+  // The same run with the key spelled out, stopped at 0.2 and extended alike.
+  ASSERT_EQ(run(tank_args(straight, quiet_first)).code, 0);
+  ASSERT_EQ(run({"resume", straight.string(), "--end-time", "0.25", "--threads", "1"}).code, 0);
+  EXPECT_EQ(history_without_wall_clock(out), history_without_wall_clock(straight));
+}
+
 TEST(RunDirectory, SameCaseResumesAndADoneRunHasNothingToDo) {
   TempDir tmp("rundir");
   const fs::path out = tmp / "run";

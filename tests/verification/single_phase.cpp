@@ -3,11 +3,13 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <numbers>
 #include <string>
+#include <vector>
 
 #include "mlpgr/errors.hpp"
 #include "mlpgr/simulation.hpp"
@@ -174,6 +176,78 @@ TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   std::printf("Taylor-Green Re = 100, dx = 1/64: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = %.3f\n",
               -slope, exact, 100 * (-slope - exact) / exact, m, sim.state().time);
   EXPECT_NEAR(-slope, exact, 0.03 * exact);
+}
+
+// The area of a material region is invariant in an incompressible flow. The first-order position
+// update x + dt u changes it by dt^2 int det(grad u) per step (the Jacobian of the map is
+// 1 + dt div u + dt^2 det grad u); the second-order update (the default) by O(dt^4) in a linear
+// field. The region: the outermost ring of lattice particles within 4.5 dx (max norm) of the Taylor-Green
+// vortex centre (1/4, 1/4), no remeshing, 24 steps of dx / 8 (t ~ 0.09, before the stagnation
+// points spoil the layout). Measured: first order +1.056e-2 against the predicted +1.042e-2, second
+// order +3.0e-4 (+2.1e-3 with twice the step, where RK2's error in the nonlinear field shows;
+// -6.9e-4 with half: the rest is the spatial discretisation). For u = (sin kx cos ky, -cos kx sin ky) e^(-2 nu k^2 t), k = 2 pi,
+// det grad u = k^2 (sin^2 kx sin^2 ky - cos^2 kx cos^2 ky) e^(-4 nu k^2 t), whose integral over the
+// square is k^2 4 a S e^(-4 nu k^2 t), S = sin(2 k a) / (2 k).
+TEST(PositionUpdate, SecondOrderKeepsTheAreaOfAMaterialRegion) {
+  const double nu = 0.01, dx = 1.0 / 32, k = 2 * std::numbers::pi;
+  const Vec2 centre(0.25, 0.25);
+  auto run = [&](mlpgr::PositionUpdate update, double& predicted) {
+    CaseSpec c = taylor_green_case(dx, nu);
+    c.method.position_update = update;
+    c.time.cfl = 0.125;  // dt = dx / 8 (the viscous limit is 0.2 dx^2 / nu)
+    Simulation sim(c, taylor_green_state(c));
+    // The ring: the lattice particles at the largest max-norm distance a below 4.5 dx.
+    const auto& p0 = sim.state().particles;
+    double a = 0.0;
+    for (std::size_t i = 0; i < p0.size(); ++i) {
+      const Vec2 d = p0.position[i] - centre;
+      const double r = std::max(std::abs(d.x()), std::abs(d.y()));
+      if (p0.kind[i] == Kind::fluid && r < 4.5 * dx) a = std::max(a, r);
+    }
+    std::vector<std::int64_t> ids;
+    std::vector<double> angle;
+    for (std::size_t i = 0; i < p0.size(); ++i) {
+      const Vec2 d = p0.position[i] - centre;
+      if (p0.kind[i] != Kind::fluid || std::abs(std::max(std::abs(d.x()), std::abs(d.y())) - a) > 1e-9) continue;
+      ids.push_back(p0.id[i]);
+      angle.push_back(std::atan2(d.y(), d.x()));
+    }
+    std::vector<std::size_t> order(ids.size());
+    for (std::size_t q = 0; q < order.size(); ++q) order[q] = q;
+    std::sort(order.begin(), order.end(), [&](std::size_t l, std::size_t r) { return angle[l] < angle[r]; });
+    const auto area = [&](const mlpgr::ParticleSet& p) {
+      std::vector<Vec2> poly;
+      for (std::size_t q : order) {
+        for (std::size_t i = 0; i < p.size(); ++i) {
+          if (p.id[i] == ids[q]) poly.push_back(p.position[i]);
+        }
+      }
+      double twice = 0.0;
+      for (std::size_t q = 0; q < poly.size(); ++q) {
+        const Vec2& u = poly[q];
+        const Vec2& v = poly[(q + 1) % poly.size()];
+        twice += u.x() * v.y() - v.x() * u.y();
+      }
+      return 0.5 * twice;
+    };
+    const double a0 = area(sim.state().particles);
+    EXPECT_NEAR(a0, 4 * a * a, 1e-12);
+    const double integral = k * k * 4 * a * std::sin(2 * k * a) / (2 * k);
+    predicted = 0.0;
+    for (int s = 0; s < 24; ++s) {
+      sim.step();
+      const double dt = sim.state().dt;
+      predicted += dt * dt * integral * std::exp(-4 * nu * k * k * sim.state().time) / (4 * a * a);
+    }
+    return (area(sim.state().particles) - a0) / a0;
+  };
+  double predicted = 0.0;
+  const double first = run(mlpgr::PositionUpdate::first_order, predicted);
+  const double second = run(mlpgr::PositionUpdate::second_order, predicted);
+  std::printf("material area change over 24 steps: first order %+.3e (dt^2 int det grad u: %+.3e), second order %+.3e\n",
+              first, predicted, second);
+  EXPECT_NEAR(first, predicted, 0.1 * predicted);
+  EXPECT_LT(std::abs(second), 0.1 * predicted);
 }
 
 // Kernels gather, so 1 and 2 threads give the same bytes (issue 3, item 6).
