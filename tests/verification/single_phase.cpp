@@ -181,20 +181,21 @@ TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
 // The area of a material region is invariant in an incompressible flow. The first-order position
 // update x + dt u changes it by dt^2 int det(grad u) per step (the Jacobian of the map is
 // 1 + dt div u + dt^2 det grad u); the second-order update (the default) by O(dt^4) in a linear
-// field. The region: the outermost ring of lattice particles within 4.5 dx (max norm) of the Taylor-Green
-// vortex centre (1/4, 1/4), no remeshing, 24 steps of dx / 8 (t ~ 0.09, before the stagnation
-// points spoil the layout). Measured: first order +1.056e-2 against the predicted +1.042e-2, second
-// order +3.0e-4 (+2.1e-3 with twice the step, where RK2's error in the nonlinear field shows;
-// -6.9e-4 with half: the rest is the spatial discretisation). For u = (sin kx cos ky, -cos kx sin ky) e^(-2 nu k^2 t), k = 2 pi,
-// det grad u = k^2 (sin^2 kx sin^2 ky - cos^2 kx cos^2 ky) e^(-4 nu k^2 t), whose integral over the
-// square is k^2 4 a S e^(-4 nu k^2 t), S = sin(2 k a) / (2 k).
+// field. The region: the outermost ring of lattice particles within 4.5 dx (max norm) of the
+// Taylor-Green vortex centre (1/4, 1/4), no remeshing, 24 steps of dx / 8 (t ~ 0.09, before the
+// stagnation points spoil the layout). For u = (sin kx cos ky, -cos kx sin ky) e^(-2 nu k^2 t),
+// k = 2 pi, det grad u = k^2 (sin^2 kx sin^2 ky - cos^2 kx cos^2 ky) e^(-4 nu k^2 t), whose
+// integral over the square of half-width a is k^2 4 a S e^(-4 nu k^2 t), S = sin(2 k a) / (2 k).
+// Measured: first order +1.056e-2 against the predicted +1.041e-2, second order +3.0e-4 (+2.1e-3
+// with twice the step, where RK2's error in the nonlinear field shows; -6.9e-4 with half the step:
+// the rest is the spatial discretisation).
 TEST(PositionUpdate, SecondOrderKeepsTheAreaOfAMaterialRegion) {
   const double nu = 0.01, dx = 1.0 / 32, k = 2 * std::numbers::pi;
   const Vec2 centre(0.25, 0.25);
   auto run = [&](mlpgr::PositionUpdate update, double& predicted) {
     CaseSpec c = taylor_green_case(dx, nu);
     c.method.position_update = update;
-    c.time.cfl = 0.125;  // dt = dx / 8 (the viscous limit is 0.2 dx^2 / nu)
+    c.time.cfl = 0.125;  // dt = dx / 8 at |u| = 1 (the viscous limit, 0.125 dx^2 / nu, is 3 times longer)
     Simulation sim(c, taylor_green_state(c));
     // The ring: the lattice particles at the largest max-norm distance a below 4.5 dx.
     const auto& p0 = sim.state().particles;
@@ -241,9 +242,9 @@ TEST(PositionUpdate, SecondOrderKeepsTheAreaOfAMaterialRegion) {
     }
     return (area(sim.state().particles) - a0) / a0;
   };
-  double predicted = 0.0;
+  double predicted = 0.0, unused = 0.0;
   const double first = run(mlpgr::PositionUpdate::first_order, predicted);
-  const double second = run(mlpgr::PositionUpdate::second_order, predicted);
+  const double second = run(mlpgr::PositionUpdate::second_order, unused);
   std::printf("material area change over 24 steps: first order %+.3e (dt^2 int det grad u: %+.3e), second order %+.3e\n",
               first, predicted, second);
   EXPECT_NEAR(first, predicted, 0.1 * predicted);
