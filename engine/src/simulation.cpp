@@ -804,8 +804,7 @@ const StepReport& Simulation::step(double max_dt) {
 #pragma omp parallel
   {
     std::vector<Vec2> offsets, coeff;
-    std::vector<std::int32_t> used;
-    std::vector<std::int64_t> entry;
+    std::vector<std::int64_t> entry;  // the neighbour-list entries in the stencil
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       if (P.kind[i] != Kind::fluid) continue;
@@ -816,7 +815,6 @@ const StepReport& Simulation::step(double max_dt) {
       bool ok = false;
       for (double radius = rg;; radius = std::min(1.25 * radius, rs + ri)) {
         offsets.clear();
-        used.clear();
         entry.clear();
         for (std::int64_t k = nb.offsets[i]; k < nb.offsets[i + 1]; ++k) {
           const std::int32_t j = nb.indices[k];
@@ -824,7 +822,6 @@ const StepReport& Simulation::step(double max_dt) {
           const Vec2 d = domain.delta(P.position[i], P.position[j]);
           if (d.squaredNorm() >= radius * radius) continue;
           offsets.push_back(d);
-          used.push_back(j);
           entry.push_back(k);
         }
         coeff.resize(offsets.size());
@@ -842,7 +839,9 @@ const StepReport& Simulation::step(double max_dt) {
       }
       const double pi = pressure_of(static_cast<std::int32_t>(i), a);
       Vec2 gp = Vec2::Zero();
-      for (std::size_t k = 0; k < used.size(); ++k) gp += coeff[k] * (pressure_of(used[k], a) - pi);
+      for (std::size_t k = 0; k < entry.size(); ++k) {
+        gp += coeff[k] * (pressure_of(nb.indices[entry[k]], a) - pi);
+      }
       const double rho = spec_.fluids[a].density;
       next.velocity[i] = u_star[i] + dt * spec_.gravity - (dt / rho) * gp;
     }

@@ -1466,35 +1466,34 @@ ResolvedCase resolve_case(const json& manifest, const std::string& label) {
 namespace {
 constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "first-order"}};
 
-// The object holding the last component of a dotted path, and that component; nullptr when a
-// component on the way is missing or not an object.
-json* parent_of(json& doc, std::string_view path, std::string& last) {
-  json* cur = &doc;
-  std::size_t start = 0;
-  for (;;) {
-    const std::size_t dot = path.find('.', start);
-    const std::string key(path.substr(start, dot == std::string_view::npos ? std::string_view::npos : dot - start));
-    if (!cur->is_object()) return nullptr;
-    if (dot == std::string_view::npos) {
-      last = key;
-      return cur;
-    }
-    if (!cur->contains(key)) return nullptr;
-    cur = &(*cur)[key];
-    start = dot + 1;
+// The object holding the last segment of a dotted path; nullptr when a segment on the way is
+// missing or not an object (legacy keys are object members all the way down).
+template <class Json>
+Json* parent_of(Json& doc, const std::vector<std::string>& segments) {
+  Json* cur = &doc;
+  for (std::size_t i = 0; i + 1 < segments.size(); ++i) {
+    if (!cur->is_object() || !cur->contains(segments[i])) return nullptr;
+    cur = &cur->at(segments[i]);
   }
+  return cur->is_object() ? cur : nullptr;
 }
 }  // namespace
 
 std::span<const LegacyKey> legacy_keys() { return kLegacyKeys; }
 
+bool has_dotted_path(const json& doc, std::string_view dotted) {
+  const auto segments = split(dotted, '.');
+  const json* parent = parent_of(doc, segments);
+  return parent != nullptr && parent->contains(segments.back());
+}
+
 std::vector<std::string> add_legacy_keys(json& resolved) {
   std::vector<std::string> added;
   for (const LegacyKey& k : kLegacyKeys) {
-    std::string last;
-    json* parent = parent_of(resolved, k.path, last);
-    if (parent == nullptr || parent->contains(last)) continue;
-    (*parent)[last] = std::string(k.value);
+    const auto segments = split(k.path, '.');
+    json* parent = parent_of(resolved, segments);
+    if (parent == nullptr || parent->contains(segments.back())) continue;
+    (*parent)[segments.back()] = std::string(k.value);
     added.emplace_back(k.path);
   }
   return added;
@@ -1503,8 +1502,9 @@ std::vector<std::string> add_legacy_keys(json& resolved) {
 std::string case_hash(const json& resolved_in) {
   json resolved = resolved_in;
   for (const LegacyKey& k : kLegacyKeys) {
-    std::string last;
-    json* parent = parent_of(resolved, k.path, last);
+    const auto segments = split(k.path, '.');
+    json* parent = parent_of(resolved, segments);
+    const std::string& last = segments.back();
     if (parent != nullptr && parent->contains(last) && (*parent)[last] == std::string(k.value)) parent->erase(last);
   }
   // FNV-1a 64 (Fowler, Noll, Vo): offset basis 14695981039346656037, prime 1099511628211.

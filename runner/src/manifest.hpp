@@ -110,6 +110,9 @@ struct LegacyKey {
 };
 [[nodiscard]] std::span<const LegacyKey> legacy_keys();
 
+/// Whether the object members along a dotted path ("method.position_update") all exist in doc.
+[[nodiscard]] bool has_dotted_path(const nlohmann::json& doc, std::string_view dotted);
+
 /// Adds to a resolved case.json of an earlier version each legacy key it lacks, with its legacy
 /// value, so that the run goes on as it began; returns the dotted paths added.
 std::vector<std::string> add_legacy_keys(nlohmann::json& resolved);

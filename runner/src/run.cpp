@@ -111,12 +111,17 @@ std::string legacy_value(const std::string& path) {
   return {};
 }
 
-std::string legacy_message(const std::vector<std::string>& added) {
+// "case.json was written by a version without K (taken as "V")", for the keys add_legacy_keys added.
+std::string legacy_lacks(const std::vector<std::string>& added) {
   std::string msg = "case.json was written by a version without ";
   for (std::size_t i = 0; i < added.size(); ++i) {
     msg += (i == 0 ? "" : ", ") + added[i] + " (taken as \"" + legacy_value(added[i]) + "\")";
   }
-  return msg + ": the run goes on as it began; a new run gets the present defaults";
+  return msg;
+}
+
+std::string legacy_message(const std::vector<std::string>& added) {
+  return legacy_lacks(added) + ": the run goes on as it began; a new run gets the present defaults";
 }
 
 bool only_end_time_differs(json a, json b) {
@@ -187,12 +192,13 @@ class Session {
 
 ResolvedCase Session::load_stored_case() {
   const std::string text = read_text_file(paths_.case_json());
+  const std::string label = paths_.case_json().string();
   json stored = json::parse(text, nullptr, false);
-  if (stored.is_discarded() || !stored.is_object()) return load_case(paths_.case_json());  // its own message
+  if (stored.is_discarded() || !stored.is_object()) return load_case_text(text, label);  // its own message
   const std::vector<std::string> added = add_legacy_keys(stored);
-  if (added.empty()) return load_case(paths_.case_json());
+  if (added.empty()) return load_case_text(text, label);
   legacy_note_ = legacy_message(added);
-  return load_case_text(stored.dump(2) + "\n", paths_.case_json().string());
+  return load_case_text(stored.dump(2) + "\n", label);
 }
 
 void Session::prepare_case() {
@@ -242,11 +248,9 @@ void Session::prepare_case() {
     if (!added.empty()) {
       const json raw = json::parse(read_text_file(opt_.manifest), nullptr, false);
       for (const std::string& path : added) {
-        std::string pointer = "/" + path;
-        std::replace(pointer.begin(), pointer.end(), '.', '/');
         const bool set_by_user =
             std::any_of(sets.begin(), sets.end(), [&](const std::string& a) { return a.rfind(path + "=", 0) == 0; }) ||
-            (!raw.is_discarded() && raw.contains(json::json_pointer(pointer)));
+            (!raw.is_discarded() && has_dotted_path(raw, path));
         if (!set_by_user) legacy_sets.push_back(path + "=" + legacy_value(path));
       }
     }
@@ -267,7 +271,7 @@ void Session::prepare_case() {
                       stored.value("name", std::string("?")) + ", hash " + stored_hash + "; " +
                       opt_.manifest.string() + " resolves to hash " + resolved_.hash +
                       "). Nothing was touched";
-    if (!added.empty()) msg += ". " + legacy_message(added).substr(0, legacy_message(added).find(':'));
+    if (!added.empty()) msg += ". " + legacy_lacks(added);
     if (only_end_time_differs(completed, compared)) {
       msg += ". Only time.end differs: to change the end of that run, use `mlpgr-runner resume " +
              dir.string() + " --end-time T`";
