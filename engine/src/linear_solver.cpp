@@ -223,6 +223,14 @@ class AmgPreconditioner {
     double strength = 0.5;
     bool smooth_prolongation = true;
     int sweeps = 2;  ///< Gauss-Seidel sweeps before and after the coarse correction
+    /// Jacobi weight of the prolongation smoothing, over rho(D^-1 A). 4/3 is the classical choice
+    /// for symmetric problems; on these non-symmetric systems 1.2 took fewer GMRES iterations in
+    /// every case measured (2026-12-21, 1 thread, warm starts at zero mean; 4/3 -> 1.2): vortex box
+    /// (bench_solve) 1e4 32 -> 24, 1e5 34 -> 27; bubble-hysing-tc1 (first 19 steps) dx = 1/80
+    /// 18.7 -> 12.5, 1/40 15.5 -> 13.5; capillary wave 15.6 -> 13.1; Rayleigh-Taylor 60 x 120
+    /// 45.6 -> 38.0. 1.0 was better on the bubble (11.6 at 1/80) and worse on the vortex box (31 and
+    /// 40); 1.1, 1.15, 1.25 and 1.3 lay between, none better than 1.2 on all of them.
+    double omega = 1.2;
   };
 
   AmgPreconditioner() = default;
@@ -381,7 +389,7 @@ class AmgPreconditioner {
   }
 
   /// Greedy aggregation over the strength graph, then the tentative (piecewise
-  /// constant) prolongation, smoothed by one damped Jacobi step with omega = 4/3 / rho(D^-1 A).
+  /// constant) prolongation, smoothed by one damped Jacobi step with omega = 1.2 / rho(D^-1 A).
   SparseMatrix prolongation(const SparseMatrix& a, const Eigen::VectorXd& inv_diag) const {
     const Eigen::Index n = a.rows();
     // Strength from the row alone (symmetrising |a_ij| + |a_ji| gave the same iterations at 1.6 times
@@ -466,7 +474,7 @@ class AmgPreconditioner {
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
       for (Eigen::Index i = 0; i < n; ++i) v[i] = w[i] / nw;
     }
-    const double omega = 4.0 / 3.0 / rho;
+    const double omega = parameters_.omega / rho;
     Eigen::VectorXd scale(n);
     for (Eigen::Index i = 0; i < n; ++i) scale[i] = -omega * inv_diag[i];
     return product(a, tentative, &scale, &tentative, true);  // (I - omega D^-1 A) tentative
@@ -719,6 +727,7 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
     report.ok = true;
     return report;
   }
+  report.initial_residual = relative_residual(a, b, x);
 
   if (options.kind == LinearSolverKind::umfpack) {
     Eigen::SparseMatrix<double, Eigen::ColMajor, int> ac = a.cast<double>();

@@ -749,15 +749,22 @@ const StepReport& Simulation::step(double max_dt) {
   rep.timings.assembly = wall_clock() - t0 - rep.timings.mls;
 
   // 6. Solve, warm-started from the last nodal pressures (a new interface slot starts from the
-  //    particle's own-phase value).
+  //    particle's own-phase value), shifted to a zero mean: the stored ones are at the output level
+  //    (p = 0 at the reference wall particle), and the mean row of the bordered system would
+  //    otherwise start with the whole hydrostatic level as its residual (10^4 times ||b|| on the
+  //    bubble, so the solve began further from the solution than from zero).
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
+  double guess_mean = 0.0;
   for (std::int64_t r = 0; r < np; ++r) {
     const std::int64_t i = particle_of[r];
     const bool own = phase_of[r] == P.phase[i];
     const bool had_other = state_.particles.is_interface(i) && state_.particles.phase[i] == P.phase[i];
     x[r] = own || !had_other ? state_.nodal_pressure[i] : state_.nodal_pressure_other[i];
+    guess_mean += x[r];
   }
+  guess_mean /= static_cast<double>(std::max<std::int64_t>(np, 1));
+  for (std::int64_t r = 0; r < np; ++r) x[r] -= guess_mean;
   x[lambda_column] = 0.0;
   SolverOptions so = solver_options(spec_.method.solver);
   so.tolerance = spec_.method.solver_tolerance;

@@ -300,6 +300,30 @@ TEST(LinearSolve, FailedIterativeSolveFallsBackOrStops) {
       mlpgr::NumericalError);
 }
 
+// The solve is warm-started from the last step's pressure. In a tank at rest that pressure is the
+// solution again (hydrostatic), so the guess must start the solve about where the last one ended:
+// below 100 x its tolerance, where a cold start (x = 0) starts at 1. The stored pressures are at
+// the output level (0 at the top wall) and the bordered system asks for a zero mean: without the
+// shift to it every guess started at 8.0e2 here and took 23 iterations (1.3e4 on the Hysing
+// bubble at dx = 1/80).
+TEST(LinearSolve, WarmStartFromTheLastPressureStartsNearTheSolution) {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 20);
+  c.gravity = Vec2(0, -9.81);
+  c.time.end = 1e9;
+  c.method.solver_tolerance = 1e-8;
+  Simulation sim(c, Simulation::initial_state(c));
+  const auto first = sim.step();
+  std::printf("hydrostatic tank, dx = 1/20: step 1 (cold) initial residual %.3e, %d iterations\n",
+              first.solve.initial_residual, first.solve.iterations);
+  EXPECT_NEAR(first.solve.initial_residual, 1.0, 1e-12);
+  for (int s = 2; s <= 6; ++s) {
+    const auto r = sim.step();
+    std::printf("  step %d: initial residual %.3e, %d iterations\n", s, r.solve.initial_residual, r.solve.iterations);
+    EXPECT_LT(r.solve.initial_residual, 100.0 * c.method.solver_tolerance);
+    EXPECT_LT(r.solve.iterations, first.solve.iterations);
+  }
+}
+
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
 TEST(BlowUp, StopsWhenTheAdvectiveStepCollapses) {
   CaseSpec c = closed_box(1.0, 1.0, 1.0 / 20);

@@ -23,6 +23,7 @@ struct SolveReport {
   bool ok = false;
   int iterations = 0;      ///< Krylov iterations (0 for the direct solver)
   double residual = 0.0;   ///< ||A x - b|| / ||b|| of the equilibrated system (||b|| = 0: absolute)
+  double initial_residual = 0.0;  ///< the same for the guess x had on entry (0 when b = 0)
   std::string message;     ///< why it failed, when it failed (or why the stepper fell back)
   bool fell_back = false;  ///< the iterative solver failed and the stepper solved directly instead
 };
