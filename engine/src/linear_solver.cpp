@@ -681,24 +681,32 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
   return total;
 }
 
-/// The iterative solve with the given (configured) preconditioner, from the guess in x: restarted
-/// GMRES (above) or Eigen's BiCGSTAB (van der Vorst 1992). Returns whether it converged; false also
+/// The iterative solve with a set-up preconditioner, from the guess in x, for at most
+/// max_iterations: restarted GMRES (above) or Eigen's BiCGSTAB (van der Vorst 1992). Returns
+/// whether it converged.
+template <class Preconditioner>
+bool krylov_iterate(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options,
+                    const Preconditioner& preconditioner, int max_iterations, int& iterations) {
+  if (options.krylov == KrylovMethod::gmres) {
+    bool converged = false;
+    iterations = gmres(a, b, x, preconditioner, options.gmres_restart, max_iterations, options.tolerance, converged);
+    return converged;
+  }
+  Eigen::Index iters = max_iterations;
+  double error = options.tolerance;
+  const bool ok = Eigen::internal::bicgstab(a, b, x, preconditioner, iters, error);
+  iterations = static_cast<int>(iters);
+  return ok && error <= options.tolerance;
+}
+
+/// The same with the preconditioner set up from A first. Returns whether it converged; false also
 /// when the preconditioner could not be set up (its info() then says so).
 template <class Preconditioner>
 bool krylov_solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options,
                   Preconditioner& preconditioner, int& iterations) {
   preconditioner.compute(a);
   if (preconditioner.info() != Eigen::Success) return false;
-  if (options.krylov == KrylovMethod::gmres) {
-    bool converged = false;
-    iterations = gmres(a, b, x, preconditioner, options.gmres_restart, options.max_iterations, options.tolerance, converged);
-    return converged;
-  }
-  Eigen::Index iters = options.max_iterations;
-  double error = options.tolerance;
-  const bool ok = Eigen::internal::bicgstab(a, b, x, preconditioner, iters, error);
-  iterations = static_cast<int>(iters);
-  return ok && error <= options.tolerance;
+  return krylov_iterate(a, b, x, options, preconditioner, options.max_iterations, iterations);
 }
 
 std::string method_name(const SolverOptions& o) {
@@ -707,6 +715,34 @@ std::string method_name(const SolverOptions& o) {
 }
 
 }  // namespace
+
+struct AmgHierarchy::Impl {
+  AmgPreconditioner amg;
+  bool built = false;
+};
+
+AmgHierarchy::AmgHierarchy() : impl_(std::make_unique<Impl>()) {}
+AmgHierarchy::~AmgHierarchy() = default;
+AmgHierarchy::AmgHierarchy(AmgHierarchy&&) noexcept = default;
+AmgHierarchy& AmgHierarchy::operator=(AmgHierarchy&&) noexcept = default;
+
+bool AmgHierarchy::build(const SparseMatrix& equilibrated) {
+  impl_->amg.compute(equilibrated);
+  impl_->built = impl_->amg.info() == Eigen::Success;
+  if (!impl_->built) impl_->amg = AmgPreconditioner();
+  return impl_->built;
+}
+
+bool AmgHierarchy::empty() const { return !impl_->built; }
+
+void AmgHierarchy::clear() {
+  impl_->amg = AmgPreconditioner();
+  impl_->built = false;
+}
+
+struct AmgAccess {
+  static const AmgPreconditioner& of(const AmgHierarchy& h) { return h.impl_->amg; }
+};
 
 SolverOptions solver_options(LinearSolverKind kind) {
   SolverOptions o;
@@ -744,10 +780,31 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
     }
   } else {
     bool converged = false, set_up = false;
-    if (options.preconditioner == Preconditioner::amg) {
+    if (options.preconditioner == Preconditioner::amg && options.hierarchy != nullptr) {
+      // The kept hierarchy first (when asked), within its own iteration budget; then, if that did
+      // not converge, one built from this matrix, continuing from where the first stopped.
+      AmgHierarchy& hierarchy = *options.hierarchy;
+      set_up = true;
+      if (options.reuse_hierarchy && !hierarchy.empty()) {
+        const int budget = std::min(options.max_iterations, std::max(options.reuse_max_iterations, 1));
+        converged = krylov_iterate(a, b, x, options, AmgAccess::of(hierarchy), budget, report.iterations);
+        report.hierarchy_rebuilt = !converged;
+      }
+      if (!converged) {
+        report.hierarchy_built = true;
+        set_up = hierarchy.build(a);
+        int more = 0;
+        if (set_up) {
+          converged = krylov_iterate(a, b, x, options, AmgAccess::of(hierarchy),
+                                     std::max(options.max_iterations - report.iterations, 0), more);
+        }
+        report.iterations += more;
+      }
+    } else if (options.preconditioner == Preconditioner::amg) {
       AmgPreconditioner amg;
       converged = krylov_solve(a, b, x, options, amg, report.iterations);
       set_up = amg.info() == Eigen::Success;
+      report.hierarchy_built = true;
     } else {
       Eigen::IncompleteLUT<double, SparseMatrix::StorageIndex> ilut;
       ilut.setDroptol(options.ilut_drop_tolerance);

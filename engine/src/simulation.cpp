@@ -769,14 +769,54 @@ const StepReport& Simulation::step(double max_dt) {
   SolverOptions so = solver_options(spec_.method.solver);
   so.tolerance = spec_.method.solver_tolerance;
   so.max_iterations = spec_.method.solver_max_iterations;
+  // The multigrid hierarchy of an earlier step serves while it is younger than
+  // method.preconditioner_reuse steps and was built for the same unknowns (the same slots, in the
+  // same order); it lives in state_.preconditioner, so a resumed run rebuilds the same one.
+  PreconditionerSource source;
+  const bool keep_hierarchy = so.kind == LinearSolverKind::gmres_amg && spec_.method.preconditioner_reuse > 1;
+  if (keep_hierarchy) {
+    source.layout.resize(static_cast<std::size_t>(np));
+    for (std::int64_t r = 0; r < np; ++r) source.layout[r] = 2 * particle_of[r] + phase_of[r];
+    const PreconditionerSource& kept = state_.preconditioner;
+    const bool reuse = !kept.empty() && kept.matrix.rows() == nu && kept.layout == source.layout &&
+                       state_.step + 1 - kept.step < spec_.method.preconditioner_reuse;
+    if (reuse && hierarchy_step_ != kept.step) {
+      hierarchy_step_ = -1;
+      if (hierarchy_.build(kept.matrix)) hierarchy_step_ = kept.step;
+    }
+    so.hierarchy = &hierarchy_;
+    so.reuse_hierarchy = reuse && hierarchy_step_ == kept.step;
+    so.reuse_max_iterations = 2 * kept.iterations + 10;
+  }
   const Eigen::VectorXd guess = x;
   rep.solve = solve_linear(a, rhs, x, so);
+  bool same_source = false;  // the kept source serves on (state_.preconditioner stays)
+  if (keep_hierarchy) {
+    if (rep.solve.hierarchy_built) hierarchy_step_ = -1;  // it holds this matrix's now
+    if (rep.solve.hierarchy_built && rep.solve.ok) {
+      source.matrix = a;  // equilibrated by the solve, as the hierarchy saw it
+      source.step = state_.step + 1;
+      source.iterations = rep.solve.iterations;
+      hierarchy_step_ = source.step;
+    } else if (rep.solve.ok && 2 * rep.solve.iterations <= 3 * state_.preconditioner.iterations + 4) {
+      same_source = true;
+    } else if (rep.solve.ok) {
+      // It served, but took over 1.5 times its build solve's iterations (+ 2): the particles have
+      // moved too far from the matrix it was built from, and the next step builds a new one.
+      source = PreconditionerSource{};
+    } else {
+      source = PreconditionerSource{};
+    }
+  } else {
+    source = PreconditionerSource{};
+  }
   if (!rep.solve.ok && so.kind != LinearSolverKind::umfpack && spec_.method.solver_fallback) {
     // A Krylov solve can break down on these non-symmetric systems (BiCGSTAB/ILUT did on coarse
     // channels); the direct solver then decides, and the report says so.
     const std::string why = rep.solve.message;
     x = guess;
     so.kind = LinearSolverKind::umfpack;
+    so.hierarchy = nullptr;
     rep.solve = solve_linear(a, rhs, x, so);
     rep.solve.fell_back = true;
     rep.solve.message = "the iterative solve failed (" + why + "); " + (rep.solve.ok ? "solved with UMFPACK" : rep.solve.message);
@@ -919,6 +959,7 @@ const StepReport& Simulation::step(double max_dt) {
   }
   state_.nodal_pressure = std::move(nodal);
   state_.nodal_pressure_other = std::move(nodal_other);
+  if (!same_source) state_.preconditioner = std::move(source);
   state_.particles = std::move(next);
   state_.acceleration = std::move(acceleration);
   state_.time += dt;
@@ -930,6 +971,9 @@ const StepReport& Simulation::step(double max_dt) {
     } else {
       remesh(state_, spec_);
     }
+    // The particles moved: the next solve builds its multigrid hierarchy afresh (a remeshing
+    // may keep the count and the order of the unknowns, so the layout test would not see it).
+    if (rep.remeshed >= 0) state_.preconditioner = PreconditionerSource{};
   }
   rep.interface_particles = 0;
   for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;

@@ -18,6 +18,16 @@ void State::check_consistent() const {
   check(acceleration.size(), "acceleration");
   check(nodal_pressure.size(), "nodal_pressure");
   check(nodal_pressure_other.size(), "nodal_pressure_other");
+  const PreconditionerSource& pc = preconditioner;
+  if (!pc.empty()) {
+    const auto rows = static_cast<std::size_t>(pc.matrix.rows());
+    if (pc.matrix.cols() != pc.matrix.rows() || pc.layout.size() >= rows || pc.step < 0 || pc.step > step) {
+      throw InputError("State: the preconditioner source is inconsistent (" + std::to_string(pc.matrix.rows()) + " x " +
+                       std::to_string(pc.matrix.cols()) + " matrix, " + std::to_string(pc.layout.size()) +
+                       " unknowns in its layout, built at step " + std::to_string(pc.step) + " of " +
+                       std::to_string(step) + ")");
+    }
+  }
 }
 
 }  // namespace mlpgr

@@ -1106,6 +1106,7 @@ CaseSpec to_case_spec(const json& doc) {
                                                         : LinearSolverKind::gmres_amg;
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();
   spec.method.solver_max_iterations = m.at("solver_max_iterations").get<int>();
+  spec.method.preconditioner_reuse = m.at("preconditioner_reuse").get<int>();
   spec.method.interface_radius = m.at("interface_radius").get<double>();
   spec.method.interface_threshold = m.at("interface_threshold").get<double>();
   spec.method.curvature_radius = m.at("curvature_radius").get<double>();
@@ -1464,7 +1465,9 @@ ResolvedCase resolve_case(const json& manifest, const std::string& label) {
 }
 
 namespace {
-constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "first-order"}};
+// The keys that came after run directories were first written, with the behaviour before them.
+constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "\"first-order\""},
+                                     {"method.preconditioner_reuse", "1"}};
 
 // The object holding the last segment of a dotted path; nullptr when a segment on the way is
 // missing or not an object (legacy keys are object members all the way down).
@@ -1493,7 +1496,7 @@ std::vector<std::string> add_legacy_keys(json& resolved) {
     const auto segments = split(k.path, '.');
     json* parent = parent_of(resolved, segments);
     if (parent == nullptr || parent->contains(segments.back())) continue;
-    (*parent)[segments.back()] = std::string(k.value);
+    (*parent)[segments.back()] = json::parse(k.value);
     added.emplace_back(k.path);
   }
   return added;
@@ -1505,7 +1508,7 @@ std::string case_hash(const json& resolved_in) {
     const auto segments = split(k.path, '.');
     json* parent = parent_of(resolved, segments);
     const std::string& last = segments.back();
-    if (parent != nullptr && parent->contains(last) && (*parent)[last] == std::string(k.value)) parent->erase(last);
+    if (parent != nullptr && parent->contains(last) && (*parent)[last] == json::parse(k.value)) parent->erase(last);
   }
   // FNV-1a 64 (Fowler, Noll, Vo): offset basis 14695981039346656037, prime 1099511628211.
   std::uint64_t h = 14695981039346656037ULL;

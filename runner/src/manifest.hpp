@@ -106,7 +106,7 @@ void apply_set(nlohmann::json& manifest, std::string_view assignment, const std:
 /// gives the behaviour of the versions before it: "method.position_update" = "first-order".
 struct LegacyKey {
   std::string_view path;   ///< dotted, as in --set
-  std::string_view value;  ///< a JSON string value
+  std::string_view value;  ///< the value, as JSON text ("\"first-order\"", "1")
 };
 [[nodiscard]] std::span<const LegacyKey> legacy_keys();
 

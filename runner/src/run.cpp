@@ -111,11 +111,12 @@ std::string legacy_value(const std::string& path) {
   return {};
 }
 
-// "case.json was written by a version without K (taken as "V")", for the keys add_legacy_keys added.
+// "case.json was written by a version without K (taken as V)", V as JSON ("first-order" in quotes),
+// for the keys add_legacy_keys added.
 std::string legacy_lacks(const std::vector<std::string>& added) {
   std::string msg = "case.json was written by a version without ";
   for (std::size_t i = 0; i < added.size(); ++i) {
-    msg += (i == 0 ? "" : ", ") + added[i] + " (taken as \"" + legacy_value(added[i]) + "\")";
+    msg += (i == 0 ? "" : ", ") + added[i] + " (taken as " + legacy_value(added[i]) + ")";
   }
   return msg;
 }

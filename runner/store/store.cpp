@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <system_error>
 #include <utility>
@@ -517,6 +518,16 @@ class Reader {
     return out;
   }
 
+  /// Reads a 1-D dataset of any length (not per particle).
+  template <class T>
+  std::vector<T> read_any(const std::string& name) const {
+    const DatasetHandle dset = open_dataset(name);
+    const auto [rows, cols] = shape<T>(dset, name);
+    if (cols != 1) damaged("dataset `" + name + "` has shape " + shape_text(rows, cols) + ", expected (M)");
+    std::vector<T> out(rows);
+    read_into(dset, name, out.data(), rows);
+    return out;
+  }
   std::vector<Vec2> read_vec2(const std::string& name) const {
     const std::vector<double> flat = read<double>(name, 2);
     std::vector<Vec2> out(flat.size() / 2);
@@ -663,6 +674,20 @@ void write_checkpoint(const fs::path& path, const State& state, const Checkpoint
   w.dataset("acceleration", as_doubles(state.acceleration), n, 2);
   w.dataset("nodal_pressure", state.nodal_pressure.data(), n, 1);
   w.dataset("nodal_pressure_other", state.nodal_pressure_other.data(), n, 1);
+  const PreconditionerSource& pc = state.preconditioner;
+  if (!pc.empty()) {
+    // What the solve's multigrid hierarchy was built from (State::preconditioner), in compressed
+    // rows: a resumed run builds the same hierarchy from it.
+    const SparseMatrix& m = pc.matrix;
+    const std::vector<std::int64_t> start(m.outerIndexPtr(), m.outerIndexPtr() + m.rows() + 1);
+    const std::vector<std::int64_t> column(m.innerIndexPtr(), m.innerIndexPtr() + m.nonZeros());
+    w.number_attribute("preconditioner_step", pc.step);
+    w.number_attribute("preconditioner_iterations", static_cast<std::int64_t>(pc.iterations));
+    w.dataset("preconditioner_row_start", start.data(), start.size(), 1);
+    w.dataset("preconditioner_column", column.data(), column.size(), 1);
+    w.dataset("preconditioner_value", m.valuePtr(), static_cast<std::size_t>(m.nonZeros()), 1);
+    w.dataset("preconditioner_layout", pc.layout.data(), pc.layout.size(), 1);
+  }
   w.commit();
 }
 
@@ -693,6 +718,42 @@ Snapshot read_snapshot(const fs::path& path) {
   return s;
 }
 
+namespace {
+/// State::preconditioner from its four datasets and two attributes, checked for consistency.
+void read_preconditioner(const Reader& r, State& st) {
+  const std::vector<std::int64_t> start = r.read_any<std::int64_t>("preconditioner_row_start");
+  const std::vector<std::int64_t> column = r.read_any<std::int64_t>("preconditioner_column");
+  const std::vector<double> value = r.read_any<double>("preconditioner_value");
+  PreconditionerSource& pc = st.preconditioner;
+  pc.layout = r.read_any<std::int64_t>("preconditioner_layout");
+  pc.step = r.integer_attribute("preconditioner_step");
+  pc.iterations = static_cast<int>(r.integer_attribute("preconditioner_iterations"));
+  const auto bad = [&r](const std::string& what) { r.damaged("inconsistent preconditioner datasets: " + what); };
+  if (start.size() < 2 || start.front() != 0 || start.back() != static_cast<std::int64_t>(column.size()) ||
+      column.size() != value.size()) {
+    bad("row starts, columns and values do not match");
+  }
+  const auto rows = static_cast<std::int64_t>(start.size() - 1);
+  if (rows > std::numeric_limits<std::int32_t>::max()) bad("too many rows");
+  for (std::int64_t i = 0; i < rows; ++i) {
+    if (start[i + 1] < start[i]) bad("row starts decrease at row " + std::to_string(i));
+  }
+  for (const std::int64_t j : column) {
+    if (j < 0 || j >= rows) bad("column " + std::to_string(j) + " outside 0.." + std::to_string(rows - 1));
+  }
+  if (static_cast<std::int64_t>(pc.layout.size()) >= rows) bad("the layout is longer than the matrix");
+  if (pc.step < 0 || pc.step > st.step) bad("built at step " + std::to_string(pc.step));
+  SparseMatrix& m = pc.matrix;
+  m.resize(rows, rows);
+  m.resizeNonZeros(static_cast<Eigen::Index>(value.size()));
+  for (std::int64_t i = 0; i <= rows; ++i) m.outerIndexPtr()[i] = static_cast<SparseMatrix::StorageIndex>(start[i]);
+  for (std::size_t k = 0; k < column.size(); ++k) {
+    m.innerIndexPtr()[k] = static_cast<SparseMatrix::StorageIndex>(column[k]);
+    m.valuePtr()[k] = value[k];
+  }
+}
+}  // namespace
+
 Checkpoint read_checkpoint(const fs::path& path) {
   silence_hdf5();
   Reader r(path, checkpoint_format);
@@ -721,6 +782,7 @@ Checkpoint read_checkpoint(const fs::path& path) {
   st.acceleration = r.read_vec2("acceleration");
   st.nodal_pressure = r.read<double>("nodal_pressure", 1);
   st.nodal_pressure_other = r.read<double>("nodal_pressure_other", 1);
+  if (r.has_dataset("preconditioner_row_start")) read_preconditioner(r, st);
   return c;
 }
 

@@ -708,6 +708,23 @@ TEST(ManifestHash, ALegacyKeyAtItsLegacyValueIsLeftOut) {
             mlpgr::PositionUpdate::first_order);
 }
 
+TEST(ManifestHash, ALegacyIntegerKeyAtItsLegacyValueIsLeftOutToo) {
+  // method.preconditioner_reuse (an integer) came later still: without it a case.json keeps the
+  // hash it had, and the runs it belongs to go on building the hierarchy in every step (1).
+  json legacy = json::parse(mlpgr::runner::resolve_case(base_manifest(), "a.json").json);
+  ASSERT_EQ(legacy["method"]["preconditioner_reuse"], 10);  // the default now
+  const std::string now = mlpgr::runner::case_hash(legacy);
+  legacy["method"]["preconditioner_reuse"] = 1;
+  const std::string every_step = mlpgr::runner::case_hash(legacy);
+  EXPECT_NE(every_step, now);
+  legacy["method"].erase("preconditioner_reuse");
+  EXPECT_EQ(mlpgr::runner::case_hash(legacy), every_step);
+  const std::vector<std::string> added = mlpgr::runner::add_legacy_keys(legacy);
+  ASSERT_EQ(added, std::vector<std::string>{"method.preconditioner_reuse"});
+  EXPECT_EQ(legacy["method"]["preconditioner_reuse"], 1);
+  EXPECT_EQ(mlpgr::runner::resolve_case(legacy, "legacy.json").spec.method.preconditioner_reuse, 1);
+}
+
 TEST(ManifestHash, StableAndSensitiveToValuesOnly) {
   const std::string h0 = mlpgr::runner::resolve_case(base_manifest(), "a.json").hash;
   EXPECT_EQ(mlpgr::runner::resolve_case(base_manifest(), "b.json").hash, h0);

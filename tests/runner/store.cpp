@@ -562,6 +562,55 @@ TEST_F(StoreTest, MissingDatasetOrInconsistentSizesAreRejected) {
       << message;
 }
 
+// State::preconditioner (the matrix a kept multigrid hierarchy was built from) goes into the
+// checkpoint and comes back bit for bit; a state without one writes none of its datasets; and a
+// matrix that is not one (a column outside it) is reported as damage, not accepted.
+TEST_F(StoreTest, CheckpointKeepsThePreconditionerSourceBitForBit) {
+  State s = random_state(100, 31);
+  s.step = 40;
+  const fs::path bare = dir_ / "bare.h5";
+  write_checkpoint(bare, s, CheckpointInfo{"h", "{}"});
+  EXPECT_TRUE(read_checkpoint(bare).state.preconditioner.empty());
+  edit_file(bare, [](hid_t file) {
+    for (const char* name : {"preconditioner_row_start", "preconditioner_column", "preconditioner_value",
+                             "preconditioner_layout"}) {
+      EXPECT_EQ(H5Lexists(file, name, H5P_DEFAULT), 0) << name;
+    }
+  });
+
+  std::vector<Eigen::Triplet<double>> t;
+  std::mt19937_64 rng(5);
+  const int rows = 57;
+  for (int r = 0; r < rows; ++r) {
+    t.emplace_back(r, r, 1.0);
+    t.emplace_back(r, (r * 7 + 3) % rows, random_double(rng));
+    t.emplace_back(r, rows - 1, random_double(rng));
+  }
+  mlpgr::PreconditionerSource& pc = s.preconditioner;
+  pc.matrix.resize(rows, rows);
+  pc.matrix.setFromTriplets(t.begin(), t.end());
+  for (int r = 0; r + 1 < rows; ++r) pc.layout.push_back(2 * r + (r % 3 == 0 ? 1 : 0));
+  pc.step = 37;
+  pc.iterations = 14;
+  const fs::path path = dir_ / "c.h5";
+  write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
+  const mlpgr::PreconditionerSource q = read_checkpoint(path).state.preconditioner;
+  ASSERT_EQ(q.matrix.rows(), rows);
+  ASSERT_EQ(q.matrix.nonZeros(), pc.matrix.nonZeros());
+  EXPECT_EQ(std::memcmp(q.matrix.outerIndexPtr(), pc.matrix.outerIndexPtr(), (rows + 1) * sizeof(int)), 0);
+  EXPECT_EQ(std::memcmp(q.matrix.innerIndexPtr(), pc.matrix.innerIndexPtr(), pc.matrix.nonZeros() * sizeof(int)), 0);
+  EXPECT_EQ(std::memcmp(q.matrix.valuePtr(), pc.matrix.valuePtr(), pc.matrix.nonZeros() * sizeof(double)), 0);
+  EXPECT_SAME_BYTES(q.layout, pc.layout);
+  EXPECT_EQ(q.step, 37);
+  EXPECT_EQ(q.iterations, 14);
+
+  pc.matrix.innerIndexPtr()[5] = rows + 2;
+  write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
+  const std::string message = damage_message(path, read_checkpoint_fn);
+  EXPECT_NE(message.find("inconsistent preconditioner datasets: column 59 outside 0..56"), std::string::npos)
+      << message;
+}
+
 TEST_F(StoreTest, TruncatedSnapshotIsReported) {
   const fs::path path = dir_ / "s.h5";
   write_snapshot(path, random_state(500, 18), SnapshotInfo{"h", {}});

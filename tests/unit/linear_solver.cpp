@@ -138,4 +138,104 @@ TEST(LinearSolver, NonConvergenceIsReportedNotAccepted) {
   EXPECT_NE(r.message.find("GMRES(100) + AMG did not converge in 2 iterations"), std::string::npos) << r.message;
 }
 
+// The system of bordered_neumann with its grid coefficients varied smoothly by up to +-amplitude
+// (a_ij -> a_ij (1 + amplitude sin(...)), diagonals kept as minus the row sums): the kind of change
+// the pressure matrix sees between steps, and a way to make a far one.
+System varied(int n, double amplitude) {
+  System s = bordered_neumann(n);
+  const Eigen::Index np = static_cast<Eigen::Index>(n) * n;
+  for (Eigen::Index r = 0; r < np; ++r) {
+    double off = 0.0;
+    for (mlpgr::SparseMatrix::InnerIterator it(s.a, r); it; ++it) {
+      if (it.col() == r || it.col() == np) continue;
+      it.valueRef() *= 1.0 + amplitude * std::sin(0.37 * static_cast<double>(r + 3 * it.col()));
+      off += it.value();
+    }
+    s.a.coeffRef(r, r) = -off;
+  }
+  s.b = s.a * s.exact;
+  return s;
+}
+
+mlpgr::SolveReport solve_kept(const System& s, mlpgr::AmgHierarchy& h, bool reuse, Eigen::VectorXd& x,
+                              int budget = 2000) {
+  mlpgr::SolverOptions o;
+  o.tolerance = 1e-10;
+  o.hierarchy = &h;
+  o.reuse_hierarchy = reuse;
+  o.reuse_max_iterations = budget;
+  mlpgr::SparseMatrix a = s.a;
+  Eigen::VectorXd b = s.b;
+  x = Eigen::VectorXd::Zero(b.size());
+  return mlpgr::solve_linear(a, b, x, o);
+}
+
+// method.preconditioner_reuse: a hierarchy built from one matrix preconditions the solve of a
+// nearby one to the same tolerance and the same solution, in about as many iterations.
+TEST(LinearSolver, AKeptHierarchySolvesANearbySystem) {
+  const System first = bordered_neumann(60), second = varied(60, 0.1);
+  mlpgr::AmgHierarchy h;
+  EXPECT_TRUE(h.empty());
+  Eigen::VectorXd x;
+  const mlpgr::SolveReport built = solve_kept(first, h, true, x);  // empty: built
+  ASSERT_TRUE(built.ok) << built.message;
+  EXPECT_TRUE(built.hierarchy_built);
+  EXPECT_FALSE(built.hierarchy_rebuilt);
+  EXPECT_FALSE(h.empty());
+
+  const mlpgr::SolveReport kept = solve_kept(second, h, true, x);
+  ASSERT_TRUE(kept.ok) << kept.message;
+  EXPECT_FALSE(kept.hierarchy_built);
+  EXPECT_LE(kept.residual, 1e-9);
+  EXPECT_LT((x - second.exact).lpNorm<Eigen::Infinity>(), 1e-6 * second.exact.lpNorm<Eigen::Infinity>());
+  mlpgr::AmgHierarchy fresh;
+  const mlpgr::SolveReport own = solve_kept(second, fresh, false, x);
+  ASSERT_TRUE(own.ok) << own.message;
+  std::printf("GMRES + AMG iterations on a +-10 %% varied 60^2 system: %d with its own hierarchy, %d with the "
+              "unvaried system's\n",
+              own.iterations, kept.iterations);
+  EXPECT_LE(kept.iterations, 2 * own.iterations + 10);
+}
+
+// A kept hierarchy that does not converge within its budget is built again from the matrix at hand,
+// and GMRES goes on from where it stopped: the solve still converges, and the report says so.
+TEST(LinearSolver, AKeptHierarchyOverItsBudgetIsBuiltAgain) {
+  const System first = bordered_neumann(60), far = varied(60, 0.9);
+  mlpgr::AmgHierarchy h;
+  Eigen::VectorXd x;
+  ASSERT_TRUE(solve_kept(first, h, false, x).ok);
+  const mlpgr::SolveReport r = solve_kept(far, h, true, x, 2);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_TRUE(r.hierarchy_built);
+  EXPECT_TRUE(r.hierarchy_rebuilt);
+  EXPECT_GT(r.iterations, 2);
+  EXPECT_LE(r.residual, 1e-9);
+  EXPECT_LT((x - far.exact).lpNorm<Eigen::Infinity>(), 1e-6 * far.exact.lpNorm<Eigen::Infinity>());
+}
+
+// What a resumed run relies on (State::preconditioner): a hierarchy built again from the stored
+// equilibrated matrix is the same, so the solves it preconditions give the same bytes.
+TEST(LinearSolver, AHierarchyBuiltAgainFromItsMatrixGivesTheSameBytes) {
+  const System first = bordered_neumann(60), second = varied(60, 0.1);
+  mlpgr::AmgHierarchy kept;
+  Eigen::VectorXd x;
+  mlpgr::SolverOptions o;
+  o.tolerance = 1e-10;
+  o.hierarchy = &kept;
+  mlpgr::SparseMatrix equilibrated = first.a;  // solve_linear leaves it equilibrated
+  Eigen::VectorXd b = first.b;
+  x = Eigen::VectorXd::Zero(b.size());
+  ASSERT_TRUE(mlpgr::solve_linear(equilibrated, b, x, o).ok);
+  mlpgr::AmgHierarchy again;
+  ASSERT_TRUE(again.build(equilibrated));
+  Eigen::VectorXd x1, x2;
+  const mlpgr::SolveReport r1 = solve_kept(second, kept, true, x1);
+  const mlpgr::SolveReport r2 = solve_kept(second, again, true, x2);
+  ASSERT_TRUE(r1.ok && r2.ok);
+  EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  ASSERT_EQ(x1.size(), x2.size());
+  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+}
+
 }  // namespace

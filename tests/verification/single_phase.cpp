@@ -324,6 +324,64 @@ TEST(LinearSolve, WarmStartFromTheLastPressureStartsNearTheSolution) {
   }
 }
 
+// method.preconditioner_reuse (docs/method.md §3): steps that reuse a multigrid hierarchy give the
+// flow of steps that build their own, to the solver's tolerance; and a run resumed from a state in
+// the middle of a reuse window (as from a checkpoint) builds the same hierarchy again from
+// State::preconditioner and continues bit for bit. A decaying vortex in a closed box, 9 steps.
+TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding) {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
+  c.time.end = 1e9;
+  c.method.preconditioner_reuse = 5;
+  mlpgr::State start = Simulation::initial_state(c);
+  for (std::size_t i = 0; i < start.particles.size(); ++i) {
+    if (start.particles.kind[i] != Kind::fluid) continue;
+    const double x = M_PI * start.particles.position[i].x(), y = M_PI * start.particles.position[i].y();
+    start.particles.velocity[i] = 0.1 * Vec2(std::sin(x) * std::cos(y), -std::cos(x) * std::sin(y));
+  }
+  Simulation a(c, start);
+  mlpgr::State mid;
+  int reused = 0;
+  for (int s = 1; s <= 9; ++s) {
+    const mlpgr::SolveReport& r = a.step().solve;
+    std::printf("  step %d: %d iterations%s\n", s, r.iterations, r.hierarchy_built ? ", hierarchy built" : "");
+    reused += r.hierarchy_built ? 0 : 1;
+    if (s == 3) mid = a.state();
+  }
+  // Built in step 1, reused while a solve takes at most 1.5 times its iterations + 2 (here 21 ->
+  // 24, 27, 30, 36: the fifth step is over that and retires it), and in step 6 by age as well.
+  EXPECT_GE(reused, 5);
+  ASSERT_FALSE(mid.preconditioner.empty());
+  EXPECT_EQ(mid.preconditioner.step, 1);
+
+  Simulation b(c, mid);
+  for (int s = 4; s <= 9; ++s) b.step();
+  const auto same = [](const auto& u, const auto& v) {
+    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
+  };
+  EXPECT_TRUE(same(a.state().particles.position, b.state().particles.position));
+  EXPECT_TRUE(same(a.state().particles.velocity, b.state().particles.velocity));
+  EXPECT_TRUE(same(a.state().particles.pressure, b.state().particles.pressure));
+  EXPECT_TRUE(same(a.state().nodal_pressure, b.state().nodal_pressure));
+
+  CaseSpec every = c;
+  every.method.preconditioner_reuse = 1;
+  Simulation r(every, start);
+  for (int s = 1; s <= 9; ++s) EXPECT_TRUE(r.step().solve.hierarchy_built);
+  EXPECT_TRUE(r.state().preconditioner.empty());
+  double dp = 0.0, pmax = 0.0, du = 0.0, umax = 0.0;
+  for (std::size_t i = 0; i < start.particles.size(); ++i) {
+    dp = std::max(dp, std::abs(a.state().particles.pressure[i] - r.state().particles.pressure[i]));
+    pmax = std::max(pmax, std::abs(r.state().particles.pressure[i]));
+    du = std::max(du, (a.state().particles.velocity[i] - r.state().particles.velocity[i]).norm());
+    umax = std::max(umax, r.state().particles.velocity[i].norm());
+  }
+  std::printf("vortex box, 9 steps: reusing against rebuilding the hierarchy: max |dp| / max |p| = %.2e, "
+              "max |du| / max |u| = %.2e (solver tolerance %.0e)\n",
+              dp / pmax, du / umax, c.method.solver_tolerance);
+  EXPECT_LT(dp, 1e-5 * pmax);
+  EXPECT_LT(du, 1e-6 * umax);
+}
+
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
 TEST(BlowUp, StopsWhenTheAdvectiveStepCollapses) {
   CaseSpec c = closed_box(1.0, 1.0, 1.0 / 20);

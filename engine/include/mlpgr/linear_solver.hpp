@@ -11,6 +11,7 @@
 /// where BiCGSTAB + ILUT (the method-notes proposal, "bicgstab") needs ~60 iterations at
 /// 1e4 and stalls at a true residual of 3e-5 at 4e4 to 1e5.
 #include <Eigen/SparseCore>
+#include <memory>
 #include <string>
 
 #include "mlpgr/case.hpp"
@@ -26,10 +27,38 @@ struct SolveReport {
   double initial_residual = 0.0;  ///< the same for the guess x had on entry (0 when b = 0)
   std::string message;     ///< why it failed, when it failed (or why the stepper fell back)
   bool fell_back = false;  ///< the iterative solver failed and the stepper solved directly instead
+  /// GMRES + AMG: the multigrid hierarchy was built from this solve's (equilibrated) matrix; false
+  /// when the one kept in SolverOptions::hierarchy from an earlier solve served.
+  bool hierarchy_built = false;
+  /// ... and it was built after the kept one had not converged within reuse_max_iterations.
+  bool hierarchy_rebuilt = false;
 };
 
 enum class KrylovMethod { gmres, bicgstab };
 enum class Preconditioner { amg, ilut };
+
+/// A smoothed-aggregation multigrid hierarchy kept between solves (method.preconditioner_reuse):
+/// its setup (strength graph, aggregation, smoothed prolongation, Galerkin products) is about half
+/// of a GMRES + AMG solve, and the pressure matrix of the next few steps is close to the one it was
+/// built from. The setup is deterministic and independent of the thread count, so a hierarchy built
+/// again from the same matrix (a resumed run, State::preconditioner) is the same bytes.
+class AmgHierarchy {
+ public:
+  AmgHierarchy();
+  ~AmgHierarchy();
+  AmgHierarchy(AmgHierarchy&&) noexcept;
+  AmgHierarchy& operator=(AmgHierarchy&&) noexcept;
+  /// Builds it from an equilibrated matrix (as solve_linear leaves it). Returns false when the
+  /// coarsest level cannot be factorised; the hierarchy is then empty.
+  bool build(const SparseMatrix& equilibrated);
+  [[nodiscard]] bool empty() const;
+  void clear();
+
+ private:
+  friend struct AmgAccess;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 struct SolverOptions {
   /// umfpack: direct; otherwise the iterative solver given by krylov and preconditioner
@@ -42,6 +71,14 @@ struct SolverOptions {
   int max_iterations = 2000;
   double ilut_drop_tolerance = 1e-4;
   int ilut_fill_factor = 4;
+  /// GMRES + AMG only. nullptr: a hierarchy is built for the solve and dropped. Otherwise the
+  /// hierarchy kept here: with reuse_hierarchy and a non-empty one it preconditions this solve as
+  /// it is, for at most reuse_max_iterations; if that does not converge (or without
+  /// reuse_hierarchy, or when it is empty) it is built from this matrix and GMRES goes on (from
+  /// where it stopped) with the rest of max_iterations. SolveReport::hierarchy_built says which.
+  AmgHierarchy* hierarchy = nullptr;
+  bool reuse_hierarchy = false;
+  int reuse_max_iterations = 2000;
 };
 
 /// The options of a solver kind: GMRES + AMG, BiCGSTAB + ILUT or UMFPACK, other fields at their defaults.

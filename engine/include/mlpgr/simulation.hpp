@@ -77,6 +77,10 @@ class Simulation {
   std::int64_t reference_wall_ = -1;  ///< wall particle whose pressure is reported as 0 (-1: none)
   StepReport report_;
   bool two_phase_ = false;  ///< both fluids have particles (remeshing conforms to the interface)
+  /// The pressure solve's multigrid hierarchy, built from state_.preconditioner: a cache, built
+  /// again from that source when it does not hold it (hierarchy_step_ != its step), e.g. on resume.
+  AmgHierarchy hierarchy_;
+  std::int64_t hierarchy_step_ = -1;
 
   /// Wall normals, dummy anchors and reference_wall_ from the particles (after the fluid
   /// particles change in number, the walls' indices move).

@@ -3,9 +3,21 @@
 #include <cstdint>
 #include <vector>
 
+#include "mlpgr/linear_solver.hpp"
 #include "mlpgr/particles.hpp"
 
 namespace mlpgr {
+
+/// What the pressure solve's multigrid hierarchy was last built from, when steps reuse it
+/// (method.preconditioner_reuse > 1): a resumed run builds the same hierarchy again from it, so it
+/// continues bit for bit. Empty (matrix with 0 rows) when none is kept: the next solve builds one.
+struct PreconditionerSource {
+  SparseMatrix matrix;               ///< the equilibrated pressure matrix it was built from
+  std::vector<std::int64_t> layout;  ///< per unknown: 2 x particle index + phase (the border: none)
+  std::int64_t step = -1;            ///< the step (State::step after it) whose solve built it
+  int iterations = 0;                ///< GMRES iterations of that solve
+  [[nodiscard]] bool empty() const { return matrix.rows() == 0; }
+};
 
 struct State {
   ParticleSet particles;
@@ -20,6 +32,7 @@ struct State {
   std::vector<double> nodal_pressure;
   /// The same for the other phase at interface particles (0 elsewhere).
   std::vector<double> nodal_pressure_other;
+  PreconditionerSource preconditioner;
 
   /// Throws InputError when the per-particle vectors do not match the particle count.
   void check_consistent() const;
