@@ -222,6 +222,13 @@ template bool invert_spd<5>(const Eigen::Matrix<double, 5, 5>&, double, Eigen::M
 template bool invert_spd<6>(const Eigen::Matrix<double, 6, 6>&, double, Eigen::Matrix<double, 6, 6>&,
                             double&);
 
+// Compiled three times, for x86-64's baseline SSE2 and for AVX2 and AVX-512F (2, 4 and 8 doubles a
+// vector); the loader picks the widest the processor has. The lanes are independent, each is the
+// same IEEE operations in the same order in every version, and mls.cpp is compiled with
+// -ffp-contract=off (engine/CMakeLists.txt), so no version fuses a multiply and an add: all three
+// give the same bytes. The MLS of bench_step at N = 1e4 took 30.4 / 31.1 ms per step with SSE2
+// and 19.7 / 22.8 ms with the AVX-512F version (2026-12-24, 1 thread, a loaded machine).
+__attribute__((target_clones("default", "avx2", "avx512f")))
 void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, const MlsOptions& options,
                          double* phi, bool* ok) {
   // Each step below is the step of mls_shape -> invert_moment_matrix<6> -> invert_spd<6> ->
