@@ -64,6 +64,14 @@ void merge_row(Row& row) {
 
 /// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
 /// the same bytes as inserting the entries one by one.
+/// What building the pressure solve's multigrid hierarchy is taken to cost, in GMRES iterations,
+/// when deciding whether a kept one serves on: half of the measured 10 to 14 (24.8 ms of setup
+/// against 1.8 ms per iteration on the bubble at dx = 1/80; 15.8 against 1.3 ms, or 16.5 against
+/// 1.6 fitted to whole steps, on the vortex box of bench_step at N = 1e4; 1 thread, 2026-12-24),
+/// for a margin: at 12 the vortex box reused hierarchies for 10 to 13 extra iterations and its
+/// solve took 64.0 instead of 59.6 ms per step.
+constexpr int kSetupIterations = 6;
+
 SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
   const std::int64_t n = static_cast<std::int64_t>(rows.size());
   SparseMatrix m(n, cols);
@@ -791,18 +799,24 @@ const StepReport& Simulation::step(double max_dt) {
   const Eigen::VectorXd guess = x;
   rep.solve = solve_linear(a, rhs, x, so);
   bool same_source = false;  // the kept source serves on (state_.preconditioner stays)
+  int extra = 0;             // ... and this solve's iterations beyond its build solve's
   if (keep_hierarchy) {
     if (rep.solve.hierarchy_built) hierarchy_step_ = -1;  // it holds this matrix's now
+    const PreconditionerSource& kept = state_.preconditioner;
+    extra = std::max(rep.solve.iterations - kept.iterations, 0);
     if (rep.solve.hierarchy_built && rep.solve.ok) {
       source.matrix = a;  // equilibrated by the solve, as the hierarchy saw it
       source.step = state_.step + 1;
       source.iterations = rep.solve.iterations;
       hierarchy_step_ = source.step;
-    } else if (rep.solve.ok && 2 * rep.solve.iterations <= 3 * state_.preconditioner.iterations + 4) {
+    } else if (rep.solve.ok && extra * (kept.uses + 1) < kSetupIterations + kept.extra) {
+      // Building a hierarchy costs about kSetupIterations GMRES iterations; one kept for m
+      // solves has cost (kSetupIterations + extra iterations) / (m + 1) per solve. It serves on
+      // while a solve's extra iterations stay below that mean, since each such solve lowers it.
       same_source = true;
     } else if (rep.solve.ok) {
-      // It served, but took over 1.5 times its build solve's iterations (+ 2): the particles have
-      // moved too far from the matrix it was built from, and the next step builds a new one.
+      // The particles have moved too far from the matrix it was built from: the next step
+      // builds a new one.
       source = PreconditionerSource{};
     } else {
       source = PreconditionerSource{};
@@ -959,7 +973,12 @@ const StepReport& Simulation::step(double max_dt) {
   }
   state_.nodal_pressure = std::move(nodal);
   state_.nodal_pressure_other = std::move(nodal_other);
-  if (!same_source) state_.preconditioner = std::move(source);
+  if (same_source) {
+    state_.preconditioner.uses += 1;
+    state_.preconditioner.extra += extra;
+  } else {
+    state_.preconditioner = std::move(source);
+  }
   state_.particles = std::move(next);
   state_.acceleration = std::move(acceleration);
   state_.time += dt;

@@ -683,6 +683,8 @@ void write_checkpoint(const fs::path& path, const State& state, const Checkpoint
     const std::vector<std::int64_t> column(m.innerIndexPtr(), m.innerIndexPtr() + m.nonZeros());
     w.number_attribute("preconditioner_step", pc.step);
     w.number_attribute("preconditioner_iterations", static_cast<std::int64_t>(pc.iterations));
+    w.number_attribute("preconditioner_uses", static_cast<std::int64_t>(pc.uses));
+    w.number_attribute("preconditioner_extra", static_cast<std::int64_t>(pc.extra));
     w.dataset("preconditioner_row_start", start.data(), start.size(), 1);
     w.dataset("preconditioner_column", column.data(), column.size(), 1);
     w.dataset("preconditioner_value", m.valuePtr(), static_cast<std::size_t>(m.nonZeros()), 1);
@@ -728,6 +730,8 @@ void read_preconditioner(const Reader& r, State& st) {
   pc.layout = r.read_any<std::int64_t>("preconditioner_layout");
   pc.step = r.integer_attribute("preconditioner_step");
   pc.iterations = static_cast<int>(r.integer_attribute("preconditioner_iterations"));
+  pc.uses = static_cast<int>(r.integer_attribute("preconditioner_uses"));
+  pc.extra = static_cast<int>(r.integer_attribute("preconditioner_extra"));
   const auto bad = [&r](const std::string& what) { r.damaged("inconsistent preconditioner datasets: " + what); };
   if (start.size() < 2 || start.front() != 0 || start.back() != static_cast<std::int64_t>(column.size()) ||
       column.size() != value.size()) {

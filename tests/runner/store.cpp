@@ -592,6 +592,8 @@ TEST_F(StoreTest, CheckpointKeepsThePreconditionerSourceBitForBit) {
   for (int r = 0; r + 1 < rows; ++r) pc.layout.push_back(2 * r + (r % 3 == 0 ? 1 : 0));
   pc.step = 37;
   pc.iterations = 14;
+  pc.uses = 2;
+  pc.extra = 5;
   const fs::path path = dir_ / "c.h5";
   write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
   const mlpgr::PreconditionerSource q = read_checkpoint(path).state.preconditioner;
@@ -603,6 +605,8 @@ TEST_F(StoreTest, CheckpointKeepsThePreconditionerSourceBitForBit) {
   EXPECT_SAME_BYTES(q.layout, pc.layout);
   EXPECT_EQ(q.step, 37);
   EXPECT_EQ(q.iterations, 14);
+  EXPECT_EQ(q.uses, 2);
+  EXPECT_EQ(q.extra, 5);
 
   pc.matrix.innerIndexPtr()[5] = rows + 2;
   write_checkpoint(path, s, CheckpointInfo{"h", "{}"});

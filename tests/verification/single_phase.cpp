@@ -345,16 +345,19 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
     const mlpgr::SolveReport& r = a.step().solve;
     std::printf("  step %d: %d iterations%s\n", s, r.iterations, r.hierarchy_built ? ", hierarchy built" : "");
     reused += r.hierarchy_built ? 0 : 1;
-    if (s == 3) mid = a.state();
+    if (s == 2) mid = a.state();
   }
-  // Built in step 1, reused while a solve takes at most 1.5 times its iterations + 2 (here 21 ->
-  // 24, 27, 30, 36: the fifth step is over that and retires it), and in step 6 by age as well.
-  EXPECT_GE(reused, 5);
+  // Built in step 1 (21 iterations) and kept: step 2 took 24, 3 extra, fewer than the 6 a build is
+  // counted as (kSetupIterations, engine/src/simulation.cpp); step 3's 27 retires it, as the
+  // mean cost per solve would grow. This flow moves the particles 0.25 dx a step, so windows are
+  // short; the bubble's run 4 to 5 steps (docs/method.md §3).
+  EXPECT_GE(reused, 3);
   ASSERT_FALSE(mid.preconditioner.empty());
   EXPECT_EQ(mid.preconditioner.step, 1);
+  EXPECT_EQ(mid.preconditioner.uses, 1);
 
   Simulation b(c, mid);
-  for (int s = 4; s <= 9; ++s) b.step();
+  for (int s = 3; s <= 9; ++s) b.step();
   const auto same = [](const auto& u, const auto& v) {
     return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
   };

@@ -106,10 +106,11 @@ struct MethodOptions {
   LinearSolverKind solver = LinearSolverKind::gmres_amg;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver
   int solver_max_iterations = 2000;
-  /// GMRES + AMG: steps one multigrid hierarchy serves (1: built in every step). It is built again
-  /// sooner when the unknowns change (interface particles, a remeshing), in the step after a solve
-  /// with it took over 1.5 x its build solve's iterations + 2, and within a solve that does not
-  /// converge with it in 2 x those iterations + 10 (docs/method.md §3).
+  /// GMRES + AMG: at most this many steps share one multigrid hierarchy (1: built in every step).
+  /// It is built again sooner when the unknowns change (interface particles, a remeshing), when
+  /// a solve's iterations beyond its build solve's would raise the mean cost per solve (a build
+  /// counted as 6 iterations), and within a solve that does not converge with it in 2 x its build
+  /// solve's iterations + 10 (docs/method.md §3).
   int preconditioner_reuse = 10;
   bool solver_fallback = true;  ///< when the iterative solve fails, solve that step with UMFPACK (and log it)
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)

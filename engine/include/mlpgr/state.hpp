@@ -16,6 +16,8 @@ struct PreconditionerSource {
   std::vector<std::int64_t> layout;  ///< per unknown: 2 x particle index + phase (the border: none)
   std::int64_t step = -1;            ///< the step (State::step after it) whose solve built it
   int iterations = 0;                ///< GMRES iterations of that solve
+  int uses = 0;                      ///< solves it has served since (without being built again)
+  int extra = 0;                     ///< their iterations beyond `iterations`, summed
   [[nodiscard]] bool empty() const { return matrix.rows() == 0; }
 };
 
