@@ -484,7 +484,10 @@ class AmgPreconditioner {
   /// The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
   static void gauss_seidel(Level& l, bool forward) {
     const Eigen::Index n = l.a.rows();
-    const Eigen::Index blocks = std::max<Eigen::Index>(1, std::min<Eigen::Index>(64, n / 1024));
+    // At least two blocks on a level swept in parallel: with one, the first coarse level of the
+    // vortex box at N = 1e4 (1710 rows, a third of the finest level's entries) was swept by one
+    // thread while the other waited.
+    const Eigen::Index blocks = n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
     const auto* outer = l.a.outerIndexPtr();
     const auto* inner = l.a.innerIndexPtr();
     const double* value = l.a.valuePtr();
@@ -734,11 +737,6 @@ bool AmgHierarchy::build(const SparseMatrix& equilibrated) {
 }
 
 bool AmgHierarchy::empty() const { return !impl_->built; }
-
-void AmgHierarchy::clear() {
-  impl_->amg = AmgPreconditioner();
-  impl_->built = false;
-}
 
 struct AmgAccess {
   static const AmgPreconditioner& of(const AmgHierarchy& h) { return h.impl_->amg; }

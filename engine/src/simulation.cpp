@@ -62,8 +62,6 @@ void merge_row(Row& row) {
   row.resize(out);
 }
 
-/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
-/// the same bytes as inserting the entries one by one.
 /// What building the pressure solve's multigrid hierarchy is taken to cost, in GMRES iterations,
 /// when deciding whether a kept one serves on: half of the measured 10 to 14 (24.8 ms of setup
 /// against 1.8 ms per iteration on the bubble at dx = 1/80; 15.8 against 1.3 ms, or 16.5 against
@@ -72,6 +70,8 @@ void merge_row(Row& row) {
 /// solve took 64.0 instead of 59.6 ms per step.
 constexpr int kSetupIterations = 6;
 
+/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
+/// the same bytes as inserting the entries one by one.
 SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
   const std::int64_t n = static_cast<std::int64_t>(rows.size());
   SparseMatrix m(n, cols);
@@ -807,18 +807,17 @@ const StepReport& Simulation::step(double max_dt) {
     if (rep.solve.hierarchy_built && rep.solve.ok) {
       source.matrix = a;  // equilibrated by the solve, as the hierarchy saw it
       source.step = state_.step + 1;
-      source.iterations = rep.solve.iterations;
+      // The iterations with it (after the kept one's budget, when that one did not converge).
+      source.iterations = rep.solve.iterations - (rep.solve.hierarchy_rebuilt ? so.reuse_max_iterations : 0);
       hierarchy_step_ = source.step;
     } else if (rep.solve.ok && extra * (kept.uses + 1) < kSetupIterations + kept.extra) {
       // Building a hierarchy costs about kSetupIterations GMRES iterations; one kept for m
       // solves has cost (kSetupIterations + extra iterations) / (m + 1) per solve. It serves on
       // while a solve's extra iterations stay below that mean, since each such solve lowers it.
       same_source = true;
-    } else if (rep.solve.ok) {
-      // The particles have moved too far from the matrix it was built from: the next step
-      // builds a new one.
-      source = PreconditionerSource{};
     } else {
+      // Retired (the particles have moved too far from the matrix it was built from) or failed:
+      // the next step builds a new one.
       source = PreconditionerSource{};
     }
   } else {

@@ -505,6 +505,11 @@ int Session::loop() {
       sim_ = std::make_unique<Simulation>(spec, std::move(landed));
     }
     if (rep.solve.fell_back) log_.file_only("step " + std::to_string(sim_->state().step) + ": " + rep.solve.message);
+    if (rep.solve.hierarchy_rebuilt) {
+      log_.file_only("step " + std::to_string(sim_->state().step) +
+                     ": the kept multigrid hierarchy did not converge within its budget; one built from this "
+                     "step's matrix finished the solve (" + std::to_string(rep.solve.iterations) + " iterations)");
+    }
     if (rep.remeshed < 0) {
       ++remesh_skips_;
       if ((remesh_skips_ & (remesh_skips_ - 1)) == 0) {

@@ -52,7 +52,6 @@ class AmgHierarchy {
   /// coarsest level cannot be factorised; the hierarchy is then empty.
   bool build(const SparseMatrix& equilibrated);
   [[nodiscard]] bool empty() const;
-  void clear();
 
  private:
   friend struct AmgAccess;
