@@ -721,7 +721,7 @@ Snapshot read_snapshot(const fs::path& path) {
 }
 
 namespace {
-/// State::preconditioner from its four datasets and two attributes, checked for consistency.
+/// State::preconditioner from its four datasets and four root attributes, checked for consistency.
 void read_preconditioner(const Reader& r, State& st) {
   const std::vector<std::int64_t> start = r.read_any<std::int64_t>("preconditioner_row_start");
   const std::vector<std::int64_t> column = r.read_any<std::int64_t>("preconditioner_column");
@@ -738,7 +738,10 @@ void read_preconditioner(const Reader& r, State& st) {
     bad("row starts, columns and values do not match");
   }
   const auto rows = static_cast<std::int64_t>(start.size() - 1);
-  if (rows > std::numeric_limits<std::int32_t>::max()) bad("too many rows");
+  if (rows > std::numeric_limits<std::int32_t>::max() ||
+      value.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+    bad("more rows or entries than 32-bit indices hold");
+  }
   for (std::int64_t i = 0; i < rows; ++i) {
     if (start[i + 1] < start[i]) bad("row starts decrease at row " + std::to_string(i));
   }
