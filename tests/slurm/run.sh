@@ -17,7 +17,7 @@
 # 30 s (its PERIODIC_TIMEOUT), counted from its start: with --time 1 --signal-lead 50 a task gets
 # SIGUSR1 at the first such check after it starts. So the test submits the array half a straight
 # run's time before such a check: the first segment of each task stops halfway, the requeued one
-# runs to the end (the case needs 8-20 s of one core). A requeued task waits cred_expire (10 s)
+# runs to the end (the case is scaled to about 10 s of one core, step 3). A requeued task waits cred_expire (10 s)
 # before it is eligible again, and then for the scheduler's next pass, which can coincide with the
 # next signal check (the task is then signalled again at once, seen four times in a row). So once
 # 12 s have passed since the requeue the test moves its start to now (scontrol update
@@ -38,8 +38,14 @@ BUILD=$(cd "${1:?usage: run.sh BUILD_DIR [SOURCE_DIR]}" && pwd)
 SRC=$(cd "${2:-$(dirname "$0")/../..}" && pwd)
 RUNNER=$BUILD/bin/mlpgr-runner
 CASE=$SRC/cases/two-layer-hydrostatic.json
-# Coarse (20 x 20 lattice): 600 steps at the viscous limit.
-SETS=(--set particles.spacing=0.05 --set time.end=18.75 --set output.snapshot_interval=2.5)
+# Coarse (20 x 20 lattice): 600 steps at the viscous limit per unit of SCALE (below). The run's
+# length is scaled to the machine (step 3) so that a straight run takes about 10 s: a fixed length
+# took 8-20 s on one machine and 1 s on a faster one, too short for Slurm's signal to arrive.
+coarse_sets() {
+  SETS=(--set particles.spacing=0.05 --set "time.end=$(awk -v k="$1" 'BEGIN{print 18.75 * k}')"
+    --set "output.snapshot_interval=$(awk -v k="$1" 'BEGIN{print 2.5 * k}')")
+}
+coarse_sets 1
 T_START=$(date +%s)
 
 log() { echo "slurm-test $(date '+%H:%M:%S'): $*"; }
@@ -153,7 +159,19 @@ done
 sinfo -h -o %T 2>/dev/null | grep -qx idle || { tail -n 20 "$D"/log/*; fail "the Slurm node did not become idle"; }
 log "slurmctld (pid $CTLD_PID) and slurmd (pid $SLURMD_PID) up; node idle"
 
-# 3. The job script, and the same cases run straight through without Slurm (both at once).
+# 3. The run's length: one task at SCALE 1, timed, gives the SCALE of a 10 s run (1 to 20).
+"$RUNNER" slurm "$CASE" --out "$D/probe" --time 1 --signal-lead 50 "${SETS[@]}" >/dev/null || fail "mlpgr-runner slurm (probe) failed"
+probe_case=$(ls "$D"/probe/two-layer-hydrostatic/cases/*.json | head -n 1)
+t0=$(date +%s%N)
+"$RUNNER" run "$probe_case" --out "$D/probe/run" --threads 1 --quiet || fail "the probe run failed"
+probe_ms=$((($(date +%s%N) - t0) / 1000000))
+SCALE=$(((10000 + probe_ms / 2) / (probe_ms > 0 ? probe_ms : 1)))
+[ "$SCALE" -ge 1 ] || SCALE=1
+[ "$SCALE" -le 20 ] || SCALE=20
+coarse_sets "$SCALE"
+log "probe run ${probe_ms} ms: the case runs $SCALE x its coarse length (${SETS[*]})"
+
+# The job script, and the same cases run straight through without Slurm (both at once).
 OUT=$D/out
 SLURM_ARGS=("$CASE" --out "$OUT" --time 1 --signal-lead 50 --cpus-per-task 1 --max-restarts 5 "${SETS[@]}")
 "$RUNNER" slurm "${SLURM_ARGS[@]}" || fail "mlpgr-runner slurm failed"
