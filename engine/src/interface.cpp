@@ -23,7 +23,7 @@ std::int64_t identify_interface(ParticleSet& particles, const Domain& domain, co
   const bool by_density = rho_max > rho_min;
   const double drho = rho_max - rho_min;
   std::int64_t count = 0;
-#pragma omp parallel for schedule(static) reduction(+ : count)
+#pragma omp parallel for schedule(dynamic, 64) reduction(+ : count)
   for (std::int64_t i = 0; i < n; ++i) {
     particles.flags[i] &= static_cast<std::uint8_t>(~flag::interface);
     if (particles.kind[i] != Kind::fluid) continue;

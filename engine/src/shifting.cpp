@@ -22,7 +22,7 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
   {
     std::vector<Vec2> offsets, grad;
     std::vector<std::int32_t> used;
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, 64)
     for (std::int64_t i = 0; i < n; ++i) {
       if (particles.kind[i] != Kind::fluid) continue;
       const bool on_interface = particles.is_interface(i);

@@ -304,7 +304,7 @@ const StepReport& Simulation::step(double max_dt) {
 #pragma omp parallel reduction(+ : one_sided_fallbacks)
     {
       VelocityScratch scratch;
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, 32)
       for (std::int64_t i = 0; i < n; ++i) {
         if (!P.is_interface(i)) continue;
         for (int a = 0; a < 2; ++a) {
@@ -865,7 +865,7 @@ const StepReport& Simulation::step(double max_dt) {
   {
     std::vector<Vec2> offsets, coeff;
     std::vector<std::int64_t> entry;  // the neighbour-list entries in the stencil
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, 64)
     for (std::int64_t i = 0; i < n; ++i) {
       if (P.kind[i] != Kind::fluid) continue;
       const int a = P.phase[i];
@@ -917,7 +917,7 @@ const StepReport& Simulation::step(double max_dt) {
   //    gradient has the correction's SFDI weights over the particle's own phase (dummies take their
   //    wall particle's velocity); the term is capped at half of dt |u| where a stencil is poor.
   std::vector<Vec2> displacement(n, Vec2::Zero());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic, 128)
   for (std::int64_t i = 0; i < n; ++i) {
     if (P.kind[i] != Kind::fluid) continue;
     const Vec2 ui = next.velocity[i];

@@ -101,7 +101,7 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
   {
     VelocityScratch scratch;
     Mat2 grad;
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, 64)
     for (std::int64_t i = 0; i < n; ++i) {
       lap_u[i].setZero();
       if (particles.kind[i] != Kind::fluid) continue;
