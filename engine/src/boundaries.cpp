@@ -50,7 +50,12 @@ WallGeometry classify_walls(const ParticleSet& particles, const Domain& domain, 
     wall_ids.push_back(static_cast<std::int32_t>(i));
   }
 
-  for (std::size_t i = 0; i < n; ++i) {
+  // Each dummy's nearest wall particle (the first in wall order among equals), searched over all
+  // of them: 1500 x 480 pairs on the bubble at dx = 1/80, in parallel (every remeshing redoes it).
+  // A dummy with none near keeps anchor -1; the first such one is reported below.
+  const auto count = static_cast<std::int64_t>(n);
+#pragma omp parallel for schedule(dynamic, 64) if (count > 2048)
+  for (std::int64_t i = 0; i < count; ++i) {
     if (particles.kind[i] != Kind::dummy) continue;
     const Vec2& x = particles.position[i];
     double best = std::numeric_limits<double>::infinity();
@@ -62,10 +67,12 @@ WallGeometry classify_walls(const ParticleSet& particles, const Domain& domain, 
         best_id = w;
       }
     }
-    if (best_id < 0 || best > 25.0 * spacing * spacing + tol) {
+    if (best_id >= 0 && best <= 25.0 * spacing * spacing + tol) walls.anchor[i] = best_id;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (particles.kind[i] == Kind::dummy && walls.anchor[i] < 0) {
       throw InputError("dummy particle " + std::to_string(particles.id[i]) + " has no wall particle within 5 spacings");
     }
-    walls.anchor[i] = best_id;
   }
   return walls;
 }

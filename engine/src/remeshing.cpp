@@ -547,13 +547,32 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     }
     return phase;
   };
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (old.kind[i] != Kind::fluid) continue;
-    double dist = 0.0;
-    const int phase = classify(old.position[i], dist);
-    if (dist > band + 1.5 * dx && phase != old.phase[i]) {
-      return skip("the fluid-" + std::to_string(old.phase[i]) + " particle at " + point_text(old.position[i]) +
-                  " lies on the other side of the interface curves (an interface that was not chained)");
+  // classify is read-only, so the points are classified in parallel (the distances to the curves
+  // are most of the remeshing's time) and then used in order, as one thread would.
+  const auto classify_all = [&](const std::vector<Vec2>& xs, std::vector<int>& phase, std::vector<double>& dist) {
+    const std::int64_t m = static_cast<std::int64_t>(xs.size());
+    phase.resize(xs.size());
+    dist.resize(xs.size());
+#pragma omp parallel for schedule(dynamic, 64) if (m > 256)
+    for (std::int64_t k = 0; k < m; ++k) phase[k] = classify(xs[k], dist[k]);
+  };
+  std::vector<int> class_phase;
+  std::vector<double> class_dist;
+  {
+    std::vector<Vec2> fluid_x;
+    std::vector<std::int64_t> fluid_i;
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (old.kind[i] != Kind::fluid) continue;
+      fluid_x.push_back(old.position[i]);
+      fluid_i.push_back(i);
+    }
+    classify_all(fluid_x, class_phase, class_dist);
+    for (std::size_t k = 0; k < fluid_i.size(); ++k) {
+      const std::int64_t i = fluid_i[k];
+      if (class_dist[k] > band + 1.5 * dx && class_phase[k] != old.phase[i]) {
+        return skip("the fluid-" + std::to_string(old.phase[i]) + " particle at " + point_text(old.position[i]) +
+                    " lies on the other side of the interface curves (an interface that was not chained)");
+      }
     }
   }
   // 3. The layout: candidates in order of priority (the interface rows, then the rings outwards,
@@ -610,14 +629,13 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         }
         std::vector<Vec2> pts;
         ring_points(offset, cv.open, dx, (ring & 1) != 0 ? 0.5 : 0.0, pts);
-        for (const Vec2& x : pts) {
+        if (ring != 0) classify_all(pts, class_phase, class_dist);
+        for (std::size_t k = 0; k < pts.size(); ++k) {
+          const Vec2& x = pts[k];
           double wall_d = 0.0;
           nearest_wall(walls, x, wall_d);
           if (wall_d < 0.75 * dx) continue;
-          if (ring != 0) {
-            double dist = 0.0;
-            if (classify(x, dist) != phase || dist < (std::abs(ring) - 0.4) * dx) continue;
-          }
+          if (ring != 0 && (class_phase[k] != phase || class_dist[k] < (std::abs(ring) - 0.4) * dx)) continue;
           if (nearest_accepted(x, 0.55 * dx) < 0.55 * dx) continue;
           accept(x, phase, ring == 0);
         }
@@ -626,11 +644,12 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   }
   // The lattice beyond the band, and within it where the rings left a hole (no point within
   // 0.8 dx; inside intact rings every point is within 0.71 dx of one).
-  for (const Vec2& x : fluid_lattice(spec)) {
-    double dist = 0.0;
-    const int phase = classify(x, dist);
-    if (dist < band && (dist < dx || nearest_accepted(x, 0.8 * dx) < 0.8 * dx)) continue;
-    accept(x, phase, false);
+  const std::vector<Vec2> lattice = fluid_lattice(spec);
+  classify_all(lattice, class_phase, class_dist);
+  for (std::size_t k = 0; k < lattice.size(); ++k) {
+    const double dist = class_dist[k];
+    if (dist < band && (dist < dx || nearest_accepted(lattice[k], 0.8 * dx) < 0.8 * dx)) continue;
+    accept(lattice[k], class_phase[k], false);
   }
 
   // 4. Interpolation, per phase, from that phase's particles, the interface particles and walls.
