@@ -61,6 +61,7 @@ void remesh(State& state, const CaseSpec& spec) {
   cells.build(donor_position);
 
   State next = state;
+  next.nodal_pressure_previous.clear();  // new particles: no pressure history to extrapolate
   const std::int64_t m = static_cast<std::int64_t>(fluid.size());
   bool failed = false;
 #pragma omp parallel

@@ -761,14 +761,19 @@ const StepReport& Simulation::step(double max_dt) {
   //    (p = 0 at the reference wall particle), and the mean row of the bordered system would
   //    otherwise start with the whole hydrostatic level as its residual (10^4 times ||b|| on the
   //    bubble, so the solve began further from the solution than from zero).
+  //    With method.pressure_extrapolation the own-phase slots start from 2 p^n - p^{n-1} where the
+  //    step before left p^{n-1} (State::nodal_pressure_previous): the bubble at dx = 1/80 to
+  //    t = 0.5 took 11.9 instead of 14.3 GMRES iterations per step (docs/method.md §3).
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
   double guess_mean = 0.0;
+  const bool extrapolate = spec_.method.pressure_extrapolation && !state_.nodal_pressure_previous.empty();
   for (std::int64_t r = 0; r < np; ++r) {
     const std::int64_t i = particle_of[r];
     const bool own = phase_of[r] == P.phase[i];
     const bool had_other = state_.particles.is_interface(i) && state_.particles.phase[i] == P.phase[i];
     x[r] = own || !had_other ? state_.nodal_pressure[i] : state_.nodal_pressure_other[i];
+    if (own && extrapolate) x[r] += state_.nodal_pressure[i] - state_.nodal_pressure_previous[i];
     guess_mean += x[r];
   }
   guess_mean /= static_cast<double>(std::max<std::int64_t>(np, 1));
@@ -969,6 +974,13 @@ const StepReport& Simulation::step(double max_dt) {
   for (std::int64_t r = 0; r < np; ++r) {
     const std::int64_t i = particle_of[r];
     (phase_of[r] == P.phase[i] ? nodal : nodal_other)[i] = x[r];
+  }
+  // The pressures this step started from become the previous ones, when they came from a solve
+  // (not the initial state's); a remeshing below clears them again.
+  if (spec_.method.pressure_extrapolation && state_.step > 0) {
+    state_.nodal_pressure_previous = std::move(state_.nodal_pressure);
+  } else {
+    state_.nodal_pressure_previous.clear();
   }
   state_.nodal_pressure = std::move(nodal);
   state_.nodal_pressure_other = std::move(nodal_other);

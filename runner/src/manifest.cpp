@@ -1107,6 +1107,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.solver_tolerance = m.at("solver_tolerance").get<double>();
   spec.method.solver_max_iterations = m.at("solver_max_iterations").get<int>();
   spec.method.preconditioner_reuse = m.at("preconditioner_reuse").get<int>();
+  spec.method.pressure_extrapolation = m.at("pressure_extrapolation").get<bool>();
   spec.method.interface_radius = m.at("interface_radius").get<double>();
   spec.method.interface_threshold = m.at("interface_threshold").get<double>();
   spec.method.curvature_radius = m.at("curvature_radius").get<double>();
@@ -1467,7 +1468,8 @@ ResolvedCase resolve_case(const json& manifest, const std::string& label) {
 namespace {
 // The keys that came after run directories were first written, with the behaviour before them.
 constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "\"first-order\""},
-                                     {"method.preconditioner_reuse", "1"}};
+                                     {"method.preconditioner_reuse", "1"},
+                                     {"method.pressure_extrapolation", "false"}};
 
 // The object holding the last segment of a dotted path; nullptr when a segment on the way is
 // missing or not an object (legacy keys are object members all the way down).

@@ -674,6 +674,9 @@ void write_checkpoint(const fs::path& path, const State& state, const Checkpoint
   w.dataset("acceleration", as_doubles(state.acceleration), n, 2);
   w.dataset("nodal_pressure", state.nodal_pressure.data(), n, 1);
   w.dataset("nodal_pressure_other", state.nodal_pressure_other.data(), n, 1);
+  if (!state.nodal_pressure_previous.empty()) {
+    w.dataset("nodal_pressure_previous", state.nodal_pressure_previous.data(), n, 1);
+  }
   const PreconditionerSource& pc = state.preconditioner;
   if (!pc.empty()) {
     // What the solve's multigrid hierarchy was built from (State::preconditioner), in compressed
@@ -789,6 +792,7 @@ Checkpoint read_checkpoint(const fs::path& path) {
   st.acceleration = r.read_vec2("acceleration");
   st.nodal_pressure = r.read<double>("nodal_pressure", 1);
   st.nodal_pressure_other = r.read<double>("nodal_pressure_other", 1);
+  if (r.has_dataset("nodal_pressure_previous")) st.nodal_pressure_previous = r.read<double>("nodal_pressure_previous", 1);
   if (r.has_dataset("preconditioner_row_start")) read_preconditioner(r, st);
   return c;
 }

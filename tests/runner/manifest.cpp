@@ -708,21 +708,34 @@ TEST(ManifestHash, ALegacyKeyAtItsLegacyValueIsLeftOut) {
             mlpgr::PositionUpdate::first_order);
 }
 
-TEST(ManifestHash, ALegacyIntegerKeyAtItsLegacyValueIsLeftOutToo) {
-  // method.preconditioner_reuse (an integer) came later still: without it a case.json keeps the
-  // hash it had, and the runs it belongs to go on building the hierarchy in every step (1).
-  json legacy = json::parse(mlpgr::runner::resolve_case(base_manifest(), "a.json").json);
-  ASSERT_EQ(legacy["method"]["preconditioner_reuse"], 10);  // the default now
-  const std::string now = mlpgr::runner::case_hash(legacy);
-  legacy["method"]["preconditioner_reuse"] = 1;
-  const std::string every_step = mlpgr::runner::case_hash(legacy);
-  EXPECT_NE(every_step, now);
-  legacy["method"].erase("preconditioner_reuse");
-  EXPECT_EQ(mlpgr::runner::case_hash(legacy), every_step);
-  const std::vector<std::string> added = mlpgr::runner::add_legacy_keys(legacy);
-  ASSERT_EQ(added, std::vector<std::string>{"method.preconditioner_reuse"});
-  EXPECT_EQ(legacy["method"]["preconditioner_reuse"], 1);
-  EXPECT_EQ(mlpgr::runner::resolve_case(legacy, "legacy.json").spec.method.preconditioner_reuse, 1);
+TEST(ManifestHash, LaterLegacyKeysAtTheirLegacyValuesAreLeftOutToo) {
+  // method.preconditioner_reuse (an integer) and method.pressure_extrapolation (a boolean) came
+  // later still: without them a case.json keeps the hash it had, and the runs it belongs to go on
+  // building the hierarchy in every step (1) and warm-starting from p^n alone (false).
+  struct Later {
+    const char* key;
+    json now, before;
+  };
+  for (const Later& k : {Later{"preconditioner_reuse", 10, 1}, Later{"pressure_extrapolation", true, false}}) {
+    SCOPED_TRACE(k.key);
+    json legacy = json::parse(mlpgr::runner::resolve_case(base_manifest(), "a.json").json);
+    ASSERT_EQ(legacy["method"][k.key], k.now);  // the default now
+    const std::string now = mlpgr::runner::case_hash(legacy);
+    legacy["method"][k.key] = k.before;
+    const std::string before = mlpgr::runner::case_hash(legacy);
+    EXPECT_NE(before, now);
+    legacy["method"].erase(k.key);
+    EXPECT_EQ(mlpgr::runner::case_hash(legacy), before);
+    const std::vector<std::string> added = mlpgr::runner::add_legacy_keys(legacy);
+    ASSERT_EQ(added, std::vector<std::string>{std::string("method.") + k.key});
+    EXPECT_EQ(legacy["method"][k.key], k.before);
+    const mlpgr::CaseSpec spec = mlpgr::runner::resolve_case(legacy, "legacy.json").spec;
+    if (k.now.is_boolean()) {
+      EXPECT_FALSE(spec.method.pressure_extrapolation);
+    } else {
+      EXPECT_EQ(spec.method.preconditioner_reuse, 1);
+    }
+  }
 }
 
 TEST(ManifestHash, StableAndSensitiveToValuesOnly) {

@@ -113,6 +113,11 @@ State random_state(std::size_t n, std::uint64_t seed) {
     s.nodal_pressure[i] = random_double(rng);
     s.nodal_pressure_other[i] = random_double(rng);
   }
+  // The optional previous pressures (the extrapolated warm start): present at even sizes, absent at odd.
+  if (n % 2 == 0) {
+    s.nodal_pressure_previous.resize(n);
+    for (std::size_t i = 0; i < n; ++i) s.nodal_pressure_previous[i] = random_double(rng);
+  }
   return s;
 }
 
@@ -144,7 +149,8 @@ bool same_checkpoint(const Checkpoint& a, const Checkpoint& b) {
          same_bytes(p.phase, q.phase) && same_bytes(p.kind, q.kind) && same_bytes(p.flags, q.flags) &&
          same_bytes(a.state.acceleration, b.state.acceleration) &&
          same_bytes(a.state.nodal_pressure, b.state.nodal_pressure) &&
-         same_bytes(a.state.nodal_pressure_other, b.state.nodal_pressure_other);
+         same_bytes(a.state.nodal_pressure_other, b.state.nodal_pressure_other) &&
+         same_bytes(a.state.nodal_pressure_previous, b.state.nodal_pressure_previous);
 }
 
 std::vector<char> read_bytes(const fs::path& path) {
@@ -325,6 +331,7 @@ TEST_P(RoundTrip, CheckpointGivesBackTheSameBytes) {
   EXPECT_SAME_BYTES(c.state.acceleration, s.acceleration);
   EXPECT_SAME_BYTES(c.state.nodal_pressure, s.nodal_pressure);
   EXPECT_SAME_BYTES(c.state.nodal_pressure_other, s.nodal_pressure_other);
+  EXPECT_SAME_BYTES(c.state.nodal_pressure_previous, s.nodal_pressure_previous);
   EXPECT_NO_THROW(c.state.check_consistent());
 }
 

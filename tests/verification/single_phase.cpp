@@ -348,7 +348,7 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
     if (s == 2) mid = a.state();
   }
   // Built in step 1 (21 iterations) and kept: step 2 took 24, 3 extra, fewer than the 6 a build is
-  // counted as (kSetupIterations, engine/src/simulation.cpp); step 3's 27 retires it, as the
+  // counted as (kSetupIterations, engine/src/simulation.cpp); step 3's 29 retires it, as the
   // mean cost per solve would grow. This flow moves the particles 0.25 dx a step, so windows are
   // short; the bubble's run 4 to 5 steps (docs/method.md §3).
   EXPECT_GE(reused, 3);
@@ -383,6 +383,75 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
               dp / pmax, du / umax, c.method.solver_tolerance);
   EXPECT_LT(dp, 1e-5 * pmax);
   EXPECT_LT(du, 1e-6 * umax);
+}
+
+// method.pressure_extrapolation (docs/method.md §3): the solve starts from 2 p^n - p^{n-1}, which
+// misses the new pressure by O(dt^2) where p^n misses it by O(dt). The decaying vortex of the test
+// above, 16 steps, a hierarchy built in every step (so only the start differs), at a tenth of the
+// CFL limit's step (the particles move 0.025 dx per step; the bubble's 0.05 at dx = 1/80): once
+// the start-up has passed (step 6 on) the extrapolated start has less than half the initial
+// residual, the solves take no more iterations, the flow is the same to the solver's tolerance,
+// and a run resumed from a state that holds p^{n-1} (as a checkpoint does) continues bit for bit.
+// (At the CFL limit this flow's pressure changes so much per step that p^n starts at twice the
+// residual of x = 0 and 2 p^n - p^{n-1} at 0.3 to 0.8 of it, in as many iterations: a warm start
+// pays where the step is small against the flow's time scale, as the capillary limit makes it.)
+TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
+  c.time.end = 1e9;
+  c.time.fixed_dt = 0.0104;
+  c.method.preconditioner_reuse = 1;
+  mlpgr::State start = Simulation::initial_state(c);
+  for (std::size_t i = 0; i < start.particles.size(); ++i) {
+    if (start.particles.kind[i] != Kind::fluid) continue;
+    const double x = M_PI * start.particles.position[i].x(), y = M_PI * start.particles.position[i].y();
+    start.particles.velocity[i] = 0.1 * Vec2(std::sin(x) * std::cos(y), -std::cos(x) * std::sin(y));
+  }
+  CaseSpec plain = c;
+  plain.method.pressure_extrapolation = false;
+  Simulation on(c, start), off(plain, start);
+  mlpgr::State mid;
+  int it_on = 0, it_off = 0;
+  for (int s = 1; s <= 16; ++s) {
+    const mlpgr::SolveReport a = on.step().solve, b = off.step().solve;
+    std::printf("  step %d: %d iterations from 2 p^n - p^(n-1) (initial residual %.2e), %d from p^n (%.2e)\n", s,
+                a.iterations, a.initial_residual, b.iterations, b.initial_residual);
+    if (s <= 2) {
+      EXPECT_EQ(a.iterations, b.iterations);  // no p^{n-1} yet: the same start
+    }
+    if (s >= 6) {
+      EXPECT_LT(a.initial_residual, 0.5 * b.initial_residual) << "step " << s;
+      it_on += a.iterations;
+      it_off += b.iterations;
+    }
+    if (s == 4) mid = on.state();
+  }
+  std::printf("vortex box, steps 6 to 16: %d iterations extrapolated, %d from p^n\n", it_on, it_off);
+  EXPECT_LE(it_on, it_off);
+  EXPECT_TRUE(off.state().nodal_pressure_previous.empty());
+  ASSERT_EQ(mid.nodal_pressure_previous.size(), mid.particles.size());
+
+  double dp = 0.0, pmax = 0.0, du = 0.0, umax = 0.0;
+  for (std::size_t i = 0; i < start.particles.size(); ++i) {
+    dp = std::max(dp, std::abs(on.state().particles.pressure[i] - off.state().particles.pressure[i]));
+    pmax = std::max(pmax, std::abs(off.state().particles.pressure[i]));
+    du = std::max(du, (on.state().particles.velocity[i] - off.state().particles.velocity[i]).norm());
+    umax = std::max(umax, off.state().particles.velocity[i].norm());
+  }
+  std::printf("extrapolated against plain warm start: max |dp| / max |p| = %.2e, max |du| / max |u| = %.2e "
+              "(solver tolerance %.0e)\n",
+              dp / pmax, du / umax, c.method.solver_tolerance);
+  EXPECT_LT(dp, 1e-5 * pmax);
+  EXPECT_LT(du, 1e-6 * umax);
+
+  Simulation resumed(c, mid);
+  for (int s = 5; s <= 16; ++s) resumed.step();
+  const auto same = [](const auto& u, const auto& v) {
+    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
+  };
+  EXPECT_TRUE(same(on.state().particles.position, resumed.state().particles.position));
+  EXPECT_TRUE(same(on.state().particles.velocity, resumed.state().particles.velocity));
+  EXPECT_TRUE(same(on.state().nodal_pressure, resumed.state().nodal_pressure));
+  EXPECT_TRUE(same(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
 }
 
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.

@@ -112,6 +112,10 @@ struct MethodOptions {
   /// counted as 6 iterations), and within a solve that does not converge with it in 2 x its build
   /// solve's iterations + 10 (docs/method.md §3).
   int preconditioner_reuse = 10;
+  /// Warm-start the iterative solve from the pressures extrapolated in time, 2 p^n - p^{n-1} per
+  /// particle, where the step before gave them (not after a remeshing); false: from p^n
+  /// (docs/method.md §3).
+  bool pressure_extrapolation = true;
   bool solver_fallback = true;  ///< when the iterative solve fails, solve that step with UMFPACK (and log it)
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
   double interface_threshold = 0.05;  ///< normalised absolute density gradient threshold beta
