@@ -753,6 +753,13 @@ const StepReport& Simulation::step(double max_dt) {
   for (std::int64_t r = 0; r < np; ++r) rows[lambda_column].emplace_back(r, 1.0 / static_cast<double>(np));
 
   SparseMatrix a = to_csr(rows, nu), c = to_csr(centre_rows, nu);
+  // The rows are freed in parallel (about as they were allocated): freed by one thread at the end
+  // of the step they took 1 % of the bubble's 2-thread step there (dx = 1/80, glibc's _int_free).
+#pragma omp parallel for schedule(static)
+  for (std::int64_t r = 0; r < nu; ++r) {
+    Row().swap(rows[r]);
+    if (r < np) Row().swap(centre_rows[r]);
+  }
   rep.timings.mls = std::min(mls_seconds / assembly_threads, wall_clock() - t0);
   rep.timings.assembly = wall_clock() - t0 - rep.timings.mls;
 
