@@ -49,8 +49,17 @@ std::string where(const State& s, double dt) {
 using Row = std::vector<std::pair<std::int64_t, double>>;
 
 /// Sorts a row by column and merges duplicates, summing in the order of appearance.
+/// The sort is a stable insertion sort: a row has a few dozen entries, nearly in column order
+/// already (the neighbour lists are sorted), and std::stable_sort allocated a buffer for each of
+/// them (two per row and step; with its merges 2 % of the bubble's step at dx = 1/80). Any stable
+/// sort gives the same order, so the same matrix.
 void merge_row(Row& row) {
-  std::stable_sort(row.begin(), row.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (std::size_t k = 1; k < row.size(); ++k) {
+    const auto entry = row[k];
+    std::size_t at = k;
+    for (; at > 0 && row[at - 1].first > entry.first; --at) row[at] = row[at - 1];
+    row[at] = entry;
+  }
   std::size_t out = 0;
   for (std::size_t k = 0; k < row.size(); ++k) {
     if (out > 0 && row[out - 1].first == row[k].first) {
