@@ -356,9 +356,10 @@ TEST_F(StoreTest, EveryDatasetIsChunkedWithFletcher32AndAttributesAreTyped) {
   write_good_checkpoint(path, 10, 3);
   const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   ASSERT_GE(file, 0);
+  // 10 particles (even): random_state adds the optional nodal_pressure_previous.
   const std::vector<std::string> expected = {
-      "acceleration",         "flags", "id",       "interface", "kind",           "nodal_pressure",
-      "nodal_pressure_other", "phase", "position", "pressure",  "pressure_other", "velocity"};
+      "acceleration", "flags", "id", "interface", "kind", "nodal_pressure", "nodal_pressure_other",
+      "nodal_pressure_previous", "phase", "position", "pressure", "pressure_other", "velocity"};
   for (const std::string& name : expected) {
     const hid_t dset = H5Dopen2(file, name.c_str(), H5P_DEFAULT);
     ASSERT_GE(dset, 0) << name;
@@ -459,7 +460,7 @@ TEST_F(StoreTest, NoSingleByteFlipGivesSilentlyWrongData) {
   const Checkpoint original = read_checkpoint(good);
   const std::vector<char> bytes = read_bytes(good);
   const auto chunks = all_chunks(good);
-  ASSERT_EQ(chunks.size(), 12u);  // one chunk per dataset
+  ASSERT_EQ(chunks.size(), 13u);  // one chunk per dataset (nodal_pressure_previous too: 6 particles, even)
   const fs::path damaged = dir_ / "damaged.h5";
   std::size_t rejected = 0;
   std::size_t harmless = 0;
