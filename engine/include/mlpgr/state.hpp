@@ -35,8 +35,8 @@ struct State {
   /// The same for the other phase at interface particles (0 elsewhere).
   std::vector<double> nodal_pressure_other;
   /// nodal_pressure of the step before the last (own phase, per particle), for the extrapolated
-  /// warm start (method.pressure_extrapolation). Empty when there is none: before the second
-  /// step, after a remeshing (the particles are new), with the extrapolation off.
+  /// warm start (method.pressure_extrapolation). Empty when there is none: in the first
+  /// two steps, after a remeshing (the particles are new), with the extrapolation off.
   std::vector<double> nodal_pressure_previous;
   PreconditionerSource preconditioner;
 
