@@ -61,26 +61,32 @@ double dot(const double* x, const double* y, Eigen::Index n) {
 
 double norm(const Eigen::VectorXd& x) { return std::sqrt(dot(x.data(), x.data(), x.size())); }
 
-/// Row i of A times x, by one thread whatever the thread count, in four interleaved partial sums
-/// over the row's entries (entry k of the row into sum k mod 4, added pairwise at the end): a
-/// fixed order, and not one chain of dependent additions, whose latency bounded the products and
-/// the Gauss-Seidel sweeps (bench_solve, vortex box at N = 1e4, 1 thread: 135 -> 118 ms per solve
-/// with the sweeps below, the same 22 iterations).
-double row_product(const SparseMatrix& a, Eigen::Index i, const Eigen::VectorXd& x) {
+/// sum_k a_ik v(k) over row i of A, with v(k) = get(column k): by one thread whatever the thread
+/// count, in four interleaved partial sums over the row's entries (entry k of the row into sum
+/// k mod 4, added pairwise at the end). A fixed order, and not one chain of dependent additions,
+/// whose latency bounded the products and the Gauss-Seidel sweeps (bench_solve, vortex box at
+/// N = 1e4, 1 thread: 135 -> 118 ms per solve, the same 22 iterations).
+template <class Get>
+double row_sum(const SparseMatrix& a, Eigen::Index i, const Get& get) {
   const auto* inner = a.innerIndexPtr();
   const double* value = a.valuePtr();
-  const double* xv = x.data();
   double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
   auto k = a.outerIndexPtr()[i];
   const auto end = a.outerIndexPtr()[i + 1];
   for (; k + 4 <= end; k += 4) {
-    s0 += value[k] * xv[inner[k]];
-    s1 += value[k + 1] * xv[inner[k + 1]];
-    s2 += value[k + 2] * xv[inner[k + 2]];
-    s3 += value[k + 3] * xv[inner[k + 3]];
+    s0 += value[k] * get(inner[k]);
+    s1 += value[k + 1] * get(inner[k + 1]);
+    s2 += value[k + 2] * get(inner[k + 2]);
+    s3 += value[k + 3] * get(inner[k + 3]);
   }
-  for (; k < end; ++k) s0 += value[k] * xv[inner[k]];
+  for (; k < end; ++k) s0 += value[k] * get(inner[k]);
   return (s0 + s1) + (s2 + s3);
+}
+
+/// Row i of A times x (row_sum).
+double row_product(const SparseMatrix& a, Eigen::Index i, const Eigen::VectorXd& x) {
+  const double* xv = x.data();
+  return row_sum(a, i, [xv](Eigen::Index j) { return xv[j]; });
 }
 
 /// y = A x, one row per iteration (row_product): the bytes do not depend on the thread count.
@@ -500,9 +506,6 @@ class AmgPreconditioner {
     // vortex box at N = 1e4 (1710 rows, a third of the finest level's entries) was swept by one
     // thread while the other waited.
     const Eigen::Index blocks = n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
-    const auto* outer = l.a.outerIndexPtr();
-    const auto* inner = l.a.innerIndexPtr();
-    const double* value = l.a.valuePtr();
     const double* b = l.b.data();
     const double* inv_diag = l.inv_diag.data();
     double* x = l.x.data();
@@ -519,22 +522,11 @@ class AmgPreconditioner {
         const auto width = static_cast<std::uint64_t>(hi - lo);
         for (Eigen::Index s = 0; s < hi - lo; ++s) {
           const Eigen::Index i = forward ? lo + s : hi - 1 - s;
-          // sum_j a_ij x_j in four interleaved partial sums, as row_product.
-          const auto pick = [&](Eigen::Index j) {
+          const double sum = row_sum(l.a, i, [&](Eigen::Index j) {  // sum_j a_ij x_j
             const double xj = x[j], oj = old[j];
             return static_cast<std::uint64_t>(j - lo) < width ? xj : oj;
-          };
-          double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-          auto k = outer[i];
-          const auto end = outer[i + 1];
-          for (; k + 4 <= end; k += 4) {
-            s0 += value[k] * pick(inner[k]);
-            s1 += value[k + 1] * pick(inner[k + 1]);
-            s2 += value[k + 2] * pick(inner[k + 2]);
-            s3 += value[k + 3] * pick(inner[k + 3]);
-          }
-          for (; k < end; ++k) s0 += value[k] * pick(inner[k]);
-          x[i] += inv_diag[i] * (b[i] - ((s0 + s1) + (s2 + s3)));
+          });
+          x[i] += inv_diag[i] * (b[i] - sum);
         }
       }
     }
