@@ -324,6 +324,42 @@ TEST(LinearSolve, WarmStartFromTheLastPressureStartsNearTheSolution) {
   }
 }
 
+namespace {
+
+/// The initial state of c with the decaying vortex u = 0.1 (sin pi x cos pi y, -cos pi x sin pi y)
+/// on its fluid particles (the closed box of the two tests below).
+mlpgr::State decaying_vortex(const CaseSpec& c) {
+  mlpgr::State start = Simulation::initial_state(c);
+  for (std::size_t i = 0; i < start.particles.size(); ++i) {
+    if (start.particles.kind[i] != Kind::fluid) continue;
+    const double x = M_PI * start.particles.position[i].x(), y = M_PI * start.particles.position[i].y();
+    start.particles.velocity[i] = 0.1 * Vec2(std::sin(x) * std::cos(y), -std::cos(x) * std::sin(y));
+  }
+  return start;
+}
+
+bool same_bytes(const auto& u, const auto& v) {
+  return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
+}
+
+/// How far the flow of a is from that of ref, particle by particle: max |p_a - p_ref|, max |p_ref|,
+/// max |u_a - u_ref|, max |u_ref|.
+struct FlowGap {
+  double dp = 0.0, pmax = 0.0, du = 0.0, umax = 0.0;
+};
+FlowGap flow_gap(const mlpgr::State& a, const mlpgr::State& ref) {
+  FlowGap g;
+  for (std::size_t i = 0; i < ref.particles.size(); ++i) {
+    g.dp = std::max(g.dp, std::abs(a.particles.pressure[i] - ref.particles.pressure[i]));
+    g.pmax = std::max(g.pmax, std::abs(ref.particles.pressure[i]));
+    g.du = std::max(g.du, (a.particles.velocity[i] - ref.particles.velocity[i]).norm());
+    g.umax = std::max(g.umax, ref.particles.velocity[i].norm());
+  }
+  return g;
+}
+
+}  // namespace
+
 // method.preconditioner_reuse (docs/method.md §3): steps that reuse a multigrid hierarchy give the
 // flow of steps that build their own, to the solver's tolerance; and a run resumed from a state in
 // the middle of a reuse window (as from a checkpoint) builds the same hierarchy again from
@@ -332,12 +368,7 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
   CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
   c.time.end = 1e9;
   c.method.preconditioner_reuse = 5;
-  mlpgr::State start = Simulation::initial_state(c);
-  for (std::size_t i = 0; i < start.particles.size(); ++i) {
-    if (start.particles.kind[i] != Kind::fluid) continue;
-    const double x = M_PI * start.particles.position[i].x(), y = M_PI * start.particles.position[i].y();
-    start.particles.velocity[i] = 0.1 * Vec2(std::sin(x) * std::cos(y), -std::cos(x) * std::sin(y));
-  }
+  const mlpgr::State start = decaying_vortex(c);
   Simulation a(c, start);
   mlpgr::State mid;
   int reused = 0;
@@ -358,26 +389,17 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
 
   Simulation b(c, mid);
   for (int s = 3; s <= 9; ++s) b.step();
-  const auto same = [](const auto& u, const auto& v) {
-    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
-  };
-  EXPECT_TRUE(same(a.state().particles.position, b.state().particles.position));
-  EXPECT_TRUE(same(a.state().particles.velocity, b.state().particles.velocity));
-  EXPECT_TRUE(same(a.state().particles.pressure, b.state().particles.pressure));
-  EXPECT_TRUE(same(a.state().nodal_pressure, b.state().nodal_pressure));
+  EXPECT_TRUE(same_bytes(a.state().particles.position, b.state().particles.position));
+  EXPECT_TRUE(same_bytes(a.state().particles.velocity, b.state().particles.velocity));
+  EXPECT_TRUE(same_bytes(a.state().particles.pressure, b.state().particles.pressure));
+  EXPECT_TRUE(same_bytes(a.state().nodal_pressure, b.state().nodal_pressure));
 
   CaseSpec every = c;
   every.method.preconditioner_reuse = 1;
   Simulation r(every, start);
   for (int s = 1; s <= 9; ++s) EXPECT_TRUE(r.step().solve.hierarchy_built);
   EXPECT_TRUE(r.state().preconditioner.empty());
-  double dp = 0.0, pmax = 0.0, du = 0.0, umax = 0.0;
-  for (std::size_t i = 0; i < start.particles.size(); ++i) {
-    dp = std::max(dp, std::abs(a.state().particles.pressure[i] - r.state().particles.pressure[i]));
-    pmax = std::max(pmax, std::abs(r.state().particles.pressure[i]));
-    du = std::max(du, (a.state().particles.velocity[i] - r.state().particles.velocity[i]).norm());
-    umax = std::max(umax, r.state().particles.velocity[i].norm());
-  }
+  const auto [dp, pmax, du, umax] = flow_gap(a.state(), r.state());
   std::printf("vortex box, 9 steps: reusing against rebuilding the hierarchy: max |dp| / max |p| = %.2e, "
               "max |du| / max |u| = %.2e (solver tolerance %.0e)\n",
               dp / pmax, du / umax, c.method.solver_tolerance);
@@ -400,12 +422,7 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
   c.time.end = 1e9;
   c.time.fixed_dt = 0.0104;
   c.method.preconditioner_reuse = 1;
-  mlpgr::State start = Simulation::initial_state(c);
-  for (std::size_t i = 0; i < start.particles.size(); ++i) {
-    if (start.particles.kind[i] != Kind::fluid) continue;
-    const double x = M_PI * start.particles.position[i].x(), y = M_PI * start.particles.position[i].y();
-    start.particles.velocity[i] = 0.1 * Vec2(std::sin(x) * std::cos(y), -std::cos(x) * std::sin(y));
-  }
+  const mlpgr::State start = decaying_vortex(c);
   CaseSpec plain = c;
   plain.method.pressure_extrapolation = false;
   Simulation on(c, start), off(plain, start);
@@ -430,13 +447,7 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
   EXPECT_TRUE(off.state().nodal_pressure_previous.empty());
   ASSERT_EQ(mid.nodal_pressure_previous.size(), mid.particles.size());
 
-  double dp = 0.0, pmax = 0.0, du = 0.0, umax = 0.0;
-  for (std::size_t i = 0; i < start.particles.size(); ++i) {
-    dp = std::max(dp, std::abs(on.state().particles.pressure[i] - off.state().particles.pressure[i]));
-    pmax = std::max(pmax, std::abs(off.state().particles.pressure[i]));
-    du = std::max(du, (on.state().particles.velocity[i] - off.state().particles.velocity[i]).norm());
-    umax = std::max(umax, off.state().particles.velocity[i].norm());
-  }
+  const auto [dp, pmax, du, umax] = flow_gap(on.state(), off.state());
   std::printf("extrapolated against plain warm start: max |dp| / max |p| = %.2e, max |du| / max |u| = %.2e "
               "(solver tolerance %.0e)\n",
               dp / pmax, du / umax, c.method.solver_tolerance);
@@ -445,13 +456,10 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
 
   Simulation resumed(c, mid);
   for (int s = 5; s <= 16; ++s) resumed.step();
-  const auto same = [](const auto& u, const auto& v) {
-    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
-  };
-  EXPECT_TRUE(same(on.state().particles.position, resumed.state().particles.position));
-  EXPECT_TRUE(same(on.state().particles.velocity, resumed.state().particles.velocity));
-  EXPECT_TRUE(same(on.state().nodal_pressure, resumed.state().nodal_pressure));
-  EXPECT_TRUE(same(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
+  EXPECT_TRUE(same_bytes(on.state().particles.position, resumed.state().particles.position));
+  EXPECT_TRUE(same_bytes(on.state().particles.velocity, resumed.state().particles.velocity));
+  EXPECT_TRUE(same_bytes(on.state().nodal_pressure, resumed.state().nodal_pressure));
+  EXPECT_TRUE(same_bytes(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
 }
 
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
