@@ -62,6 +62,7 @@ void remesh(State& state, const CaseSpec& spec) {
 
   State next = state;
   next.nodal_pressure_previous.clear();  // new particles: no pressure history to extrapolate
+  const bool keep_pa = !state.pressure_acceleration.empty();
   const std::int64_t m = static_cast<std::int64_t>(fluid.size());
   bool failed = false;
 #pragma omp parallel
@@ -77,12 +78,13 @@ void remesh(State& state, const CaseSpec& spec) {
         failed = true;
         continue;
       }
-      Vec2 u = Vec2::Zero(), a = Vec2::Zero();
+      Vec2 u = Vec2::Zero(), a = Vec2::Zero(), pa = Vec2::Zero();
       double p = 0.0, pn = 0.0;
       for (std::size_t q = 0; q < found.size(); ++q) {
         const std::int64_t j = donor[found[q]];
         u += phi[q] * old.velocity[j];
         a += phi[q] * state.acceleration[j];
+        if (keep_pa) pa += phi[q] * state.pressure_acceleration[j];
         p += phi[q] * old.pressure[j];
         pn += phi[q] * state.nodal_pressure[j];
       }
@@ -91,6 +93,7 @@ void remesh(State& state, const CaseSpec& spec) {
       next.particles.velocity[slot] = u;
       next.particles.pressure[slot] = p;
       next.acceleration[slot] = a;
+      if (keep_pa) next.pressure_acceleration[slot] = pa;
       next.nodal_pressure[slot] = pn;
     }
   }
@@ -674,6 +677,8 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   }
   const std::int64_t nf = static_cast<std::int64_t>(new_x.size());
   std::vector<Vec2> u(nf), acc(nf);
+  const bool keep_pa = !state.pressure_acceleration.empty();
+  std::vector<Vec2> pacc(keep_pa ? nf : 0);
   std::vector<double> p(nf), pn(nf), po(nf, 0.0), pno(nf, 0.0);
   bool failed = false;
 #pragma omp parallel
@@ -693,17 +698,19 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         failed = true;
         continue;
       }
-      Vec2 uk = Vec2::Zero(), ak = Vec2::Zero();
+      Vec2 uk = Vec2::Zero(), ak = Vec2::Zero(), pak = Vec2::Zero();
       double pk = 0.0, pnk = 0.0;
       for (std::size_t q = 0; q < found.size(); ++q) {
         const std::int64_t j = donor[a][found[q]];
         uk += phi[q] * old.velocity[j];
         ak += phi[q] * state.acceleration[j];
+        if (keep_pa) pak += phi[q] * state.pressure_acceleration[j];
         pk += phi[q] * (own(j, a) ? old.pressure[j] : old.pressure_other[j]);
         pnk += phi[q] * (own(j, a) ? state.nodal_pressure[j] : state.nodal_pressure_other[j]);
       }
       u[k] = uk;
       acc[k] = ak;
+      if (keep_pa) pacc[k] = pak;
       p[k] = pk;
       pn[k] = pnk;
       if (new_layer[k] == 0) continue;
@@ -742,6 +749,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     np.kind.push_back(Kind::fluid);
     np.flags.push_back(new_layer[k] != 0 ? flag::interface : 0);
     next.acceleration.push_back(acc[k]);
+    if (keep_pa) next.pressure_acceleration.push_back(pacc[k]);
     next.nodal_pressure.push_back(pn[k]);
     next.nodal_pressure_other.push_back(pno[k]);
   }
@@ -759,6 +767,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     np.kind.push_back(old.kind[j]);
     np.flags.push_back(old.flags[j]);
     next.acceleration.push_back(state.acceleration[j]);
+    if (keep_pa) next.pressure_acceleration.push_back(state.pressure_acceleration[j]);
     next.nodal_pressure.push_back(state.nodal_pressure[j]);
     next.nodal_pressure_other.push_back(state.nodal_pressure_other[j]);
   }

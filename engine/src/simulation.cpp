@@ -12,6 +12,7 @@
 #include <omp.h>
 #endif
 
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCore>
 #include <Eigen/SparseLU>
 
@@ -308,8 +309,12 @@ const StepReport& Simulation::step(double max_dt) {
   //    Laplacian weights widens, up to the neighbour list's r_s + R_I (viscous.hpp): at r_s = 2.5 dx
   //    the capillary wave at 128 per wavelength blew up at t = 0.042 on such stencils.
   t0 = wall_clock();
-  std::vector<Vec2> lap_u(n);
-  velocity_laplacian(P, domain, nb, rs, lap_u);
+  const bool implicit_viscous = spec_.method.viscous_term == ViscousTerm::implicit_euler;
+  std::vector<Vec2> lap_u;
+  if (!implicit_viscous) {
+    lap_u.resize(n);
+    velocity_laplacian(P, domain, nb, rs, lap_u);
+  }
   std::vector<std::array<Vec2, 2>> lap_side;
   std::vector<std::array<Mat2, 2>> grad_side;
   std::int64_t one_sided_fallbacks = 0;
@@ -334,7 +339,14 @@ const StepReport& Simulation::step(double max_dt) {
     }
   }
   std::vector<Vec2> u_star(n);
-  for (std::int64_t i = 0; i < n; ++i) {
+  // With the implicit term, u* before the tangential-stress balance: the step's q (State::
+  // pressure_acceleration) is everything u^{n+1} - u^n has beyond it, the balance included.
+  std::vector<Vec2> u_diffused;
+  if (implicit_viscous) {
+    implicit_viscous_velocity(P, nb, dt, u_star, rep);
+    u_diffused = u_star;
+  }
+  for (std::int64_t i = 0; i < n && !implicit_viscous; ++i) {
     u_star[i] = P.velocity[i];
     if (P.kind[i] != Kind::fluid) continue;
     if (phases == 2 && P.is_interface(i) && !high_viscosity) {
@@ -882,6 +894,7 @@ const StepReport& Simulation::step(double max_dt) {
     return slot_pressure[q.column] + q.offset;
   };
   ParticleSet next = P;
+  std::vector<Vec2> pressure_acceleration(implicit_viscous ? n : 0, Vec2::Zero());
   bool gradient_failed = false;
   constexpr double gradient_max_condition = 30.0;
   // The second-order position update (step 8) takes the velocity gradient with the same SFDI
@@ -931,6 +944,7 @@ const StepReport& Simulation::step(double max_dt) {
       }
       const double rho = spec_.fluids[a].density;
       next.velocity[i] = u_star[i] + dt * spec_.gravity - (dt / rho) * gp;
+      if (implicit_viscous) pressure_acceleration[i] = (next.velocity[i] - u_diffused[i]) / dt;
     }
   }
   if (gradient_failed) throw NumericalError(where(state_, dt) + ": singular pressure-gradient stencil");
@@ -1033,6 +1047,7 @@ const StepReport& Simulation::step(double max_dt) {
   }
   state_.particles = std::move(next);
   state_.acceleration = std::move(acceleration);
+  state_.pressure_acceleration = std::move(pressure_acceleration);
   state_.time += dt;
   state_.step += 1;
   state_.dt = dt;
@@ -1060,6 +1075,120 @@ const StepReport& Simulation::step(double max_dt) {
   rep.timings.total = wall_clock() - t_start;
   report_ = rep;
   return report_;
+}
+
+void Simulation::implicit_viscous_velocity(const ParticleSet& P, const NeighbourList& nb, double dt,
+                                           std::vector<Vec2>& u_star, StepReport& rep) {
+  // The viscous term at the end of the step: v - dt nu lap v = u^n + dt q predicts u^{n+1} by
+  // backward Euler with the last step's q, its acceleration less its diffusion (g - grad p / rho,
+  // and the tangential-stress balance's change; State::pressure_acceleration, 0 before the first
+  // step), and u* = u^n + dt nu lap v = v - dt q. The stencils are the explicit
+  // Laplacian's (velocity_laplacian), the wall particles' velocities known. nu is the coefficient
+  // the explicit step takes: the particle's phase, or at interface particles under the
+  // low-viscosity condition the mean of the two. One matrix, two right sides; BiCGSTAB with a
+  // diagonal preconditioner from u^n + dt F_u.
+  const std::int64_t n = static_cast<std::int64_t>(P.size());
+  const double rs = spec_.method.support_radius * spec_.spacing;
+  const bool low_viscosity =
+      spec_.fluids.size() == 2 && spec_.method.jump_condition == JumpCondition::low_viscosity;
+  LaplacianStencils st;
+  laplacian_stencils(P, spec_.domain, nb, rs, st);
+  std::vector<std::int64_t> unknown(n, -1);
+  std::int64_t m = 0;
+  for (std::int64_t i = 0; i < n; ++i) {
+    u_star[i] = P.velocity[i];
+    if (P.kind[i] == Kind::fluid) unknown[i] = m++;
+  }
+  if (m == 0) return;
+  // Row r of unknown particle i: (1 + c sum_k w_k) v_i - c sum_k w_k v_k over its fluid stencil
+  // particles k, c = dt nu_i; the wall particles' terms go to the right side. Filled in parallel
+  // into compressed rows, each sorted by column.
+  std::vector<std::int64_t> start(static_cast<std::size_t>(m) + 1, 0);
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (unknown[i] < 0) continue;
+    std::int64_t entries = 1;
+    for (std::int64_t k = st.offsets[i]; k < st.offsets[i + 1]; ++k)
+      entries += unknown[st.index[k]] >= 0 ? 1 : 0;
+    start[unknown[i] + 1] = entries;
+  }
+  for (std::int64_t r = 0; r < m; ++r) start[r + 1] += start[r];
+  SparseMatrix a(m, m);
+  a.resizeNonZeros(start[m]);
+  auto* outer = a.outerIndexPtr();
+  auto* inner = a.innerIndexPtr();
+  double* value = a.valuePtr();
+  for (std::int64_t r = 0; r <= m; ++r) outer[r] = static_cast<SparseMatrix::StorageIndex>(start[r]);
+  Eigen::MatrixX2d b(m, 2), guess(m, 2);
+  std::vector<Vec2> shift(m, Vec2::Zero());  // dt q per unknown
+#pragma omp parallel for schedule(dynamic, 256)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const std::int64_t r = unknown[i];
+    if (r < 0) continue;
+    double nu = spec_.fluids[P.phase[i]].viscosity / spec_.fluids[P.phase[i]].density;
+    if (low_viscosity && P.is_interface(i)) {
+      nu = 0.5 * (spec_.fluids[0].viscosity / spec_.fluids[0].density +
+                  spec_.fluids[1].viscosity / spec_.fluids[1].density);
+    }
+    const double c = dt * nu;
+    double diagonal = 1.0;
+    Vec2 rhs = P.velocity[i];
+    if (!state_.pressure_acceleration.empty()) {
+      shift[r] = dt * state_.pressure_acceleration[i];
+      rhs += shift[r];
+    }
+    std::int64_t at = start[r];
+    for (std::int64_t k = st.offsets[i]; k < st.offsets[i + 1]; ++k) {
+      const std::int32_t j = st.index[k];
+      const double w = c * st.weight[k];
+      diagonal += w;
+      if (unknown[j] >= 0) {
+        inner[at] = static_cast<SparseMatrix::StorageIndex>(unknown[j]);
+        value[at++] = -w;
+      } else {
+        rhs += w * P.velocity[j];  // a wall particle: its velocity carries the wall condition
+      }
+    }
+    inner[at] = static_cast<SparseMatrix::StorageIndex>(r);
+    value[at++] = diagonal;
+    // Insertion sort of the row by column (a stencil holds each particle once).
+    for (std::int64_t e = start[r] + 1; e < at; ++e) {
+      const auto col = inner[e];
+      const double v = value[e];
+      std::int64_t to = e;
+      for (; to > start[r] && inner[to - 1] > col; --to) {
+        inner[to] = inner[to - 1];
+        value[to] = value[to - 1];
+      }
+      inner[to] = col;
+      value[to] = v;
+    }
+    b.row(r) = rhs.transpose();
+    guess.row(r) = (P.velocity[i] + dt * state_.acceleration[i]).transpose();
+  }
+  Eigen::BiCGSTAB<SparseMatrix, Eigen::DiagonalPreconditioner<double>> solver;
+  solver.setTolerance(kViscousTolerance);
+  solver.setMaxIterations(1000);
+  solver.compute(a);
+  Eigen::MatrixX2d x(m, 2);
+  rep.viscous_iterations = 0;
+  for (int c = 0; c < 2; ++c) {
+    if (b.col(c).isZero(0.0)) {  // at rest (Eigen's BiCGSTAB reports its maximum iterations for b = 0)
+      x.col(c).setZero();
+      continue;
+    }
+    x.col(c) = solver.solveWithGuess(b.col(c), guess.col(c));
+    rep.viscous_iterations += static_cast<int>(solver.iterations());
+    if (solver.info() != Eigen::Success || !x.col(c).allFinite()) {
+      std::ostringstream o;
+      o << where(state_, dt) << ": the implicit viscous solve (velocity component " << c
+        << ") did not converge: relative residual " << solver.error() << " after " << solver.iterations()
+        << " iterations";
+      throw NumericalError(o.str());
+    }
+  }
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (unknown[i] >= 0) u_star[i] = x.row(unknown[i]).transpose() - shift[unknown[i]];
+  }
 }
 
 void Simulation::step_neighbours(std::span<const Vec2> positions, double radius, NeighbourList& out) {

@@ -19,6 +19,7 @@ void State::check_consistent() const {
   check(nodal_pressure.size(), "nodal_pressure");
   check(nodal_pressure_other.size(), "nodal_pressure_other");
   if (!nodal_pressure_previous.empty()) check(nodal_pressure_previous.size(), "nodal_pressure_previous");
+  if (!pressure_acceleration.empty()) check(pressure_acceleration.size(), "pressure_acceleration");
   const PreconditionerSource& pc = preconditioner;
   if (!pc.empty()) {
     const auto rows = static_cast<std::size_t>(pc.matrix.rows());

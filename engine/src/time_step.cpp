@@ -16,7 +16,10 @@ TimeStepLimits time_step(const CaseSpec& spec, double max_speed, double cap) {
     nu_max = std::max(nu_max, f.viscosity / f.density);
     rho_sum += f.density;
   }
-  if (nu_max > 0.0) lim.viscous = t.viscous_factor * dx * dx / nu_max;
+  // The implicit viscous term is unconditionally stable: no viscous limit (reported as infinite).
+  if (nu_max > 0.0 && spec.method.viscous_term == ViscousTerm::explicit_euler) {
+    lim.viscous = t.viscous_factor * dx * dx / nu_max;
+  }
   const double g = spec.gravity.norm();
   if (g > 0.0) lim.gravity = t.gravity_factor * std::sqrt(dx / g);
   if (spec.surface_tension > 0.0 && !spec.fluids.empty()) {

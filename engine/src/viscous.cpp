@@ -129,4 +129,53 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
   }
 }
 
+void laplacian_stencils(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
+                        double support, LaplacianStencils& out) {
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  // A stencil is a subset of the neighbour list: each particle's stencil goes first into its
+  // list's range (no allocation per particle), then the ranges are packed in particle order.
+  const std::size_t capacity = neighbours.indices.size();
+  std::vector<std::int32_t> index(capacity);
+  std::vector<double> weight(capacity);
+  std::vector<std::int64_t> count(n, 0);
+  bool failed = false;
+  std::int64_t failed_id = -1;
+#pragma omp parallel
+  {
+    VelocityScratch scratch;
+#pragma omp for schedule(dynamic, 64)
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (particles.kind[i] != Kind::fluid) continue;
+      const int phase = particles.is_interface(i) ? -1 : particles.phase[i];  // as velocity_laplacian
+      if (!one_sided_stencil(particles, domain, neighbours.of(i), i, phase, support, scratch) &&
+          (phase < 0 || !one_sided_stencil(particles, domain, neighbours.of(i), i, -1, support, scratch))) {
+#pragma omp critical
+        {
+          if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
+          failed = true;
+        }
+        continue;
+      }
+      const std::int64_t start = neighbours.offsets[i];
+      count[i] = static_cast<std::int64_t>(scratch.used.size());
+      std::copy(scratch.used.begin(), scratch.used.end(), index.begin() + start);
+      std::copy(scratch.lap.begin(), scratch.lap.end(), weight.begin() + start);
+    }
+  }
+  if (failed) {
+    throw NumericalError("viscous Laplacian: singular least-squares stencil at particle " +
+                         std::to_string(failed_id) + " (too few neighbours of its phase)");
+  }
+  out.offsets.assign(n + 1, 0);
+  for (std::int64_t i = 0; i < n; ++i) out.offsets[i + 1] = out.offsets[i] + count[i];
+  out.index.resize(out.offsets[n]);
+  out.weight.resize(out.offsets[n]);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const std::int64_t from = neighbours.offsets[i];
+    std::copy(index.begin() + from, index.begin() + from + count[i], out.index.begin() + out.offsets[i]);
+    std::copy(weight.begin() + from, weight.begin() + from + count[i], out.weight.begin() + out.offsets[i]);
+  }
+}
+
 }  // namespace mlpgr

@@ -1100,6 +1100,9 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.position_update = m.at("position_update").get<std::string>() == "first-order"
                                     ? PositionUpdate::first_order
                                     : PositionUpdate::second_order;
+  spec.method.viscous_term = m.at("viscous_term").get<std::string>() == "implicit"
+                                 ? ViscousTerm::implicit_euler
+                                 : ViscousTerm::explicit_euler;
   spec.method.solver_fallback = m.at("solver_fallback").get<bool>();
   spec.method.solver =
       m.at("solver").get<std::string>() == "umfpack"    ? LinearSolverKind::umfpack
@@ -1471,7 +1474,8 @@ namespace {
 constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "\"first-order\""},
                                      {"method.preconditioner_reuse", "1"},
                                      {"method.pressure_extrapolation", "false"},
-                                     {"method.remesh_travel", "0"}};
+                                     {"method.remesh_travel", "0"},
+                                     {"method.viscous_term", "\"explicit\""}};
 
 // The object holding the last segment of a dotted path; nullptr when a segment on the way is
 // missing or not an object (legacy keys are object members all the way down).

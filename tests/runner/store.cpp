@@ -114,10 +114,15 @@ State random_state(std::size_t n, std::uint64_t seed) {
     s.nodal_pressure[i] = random_double(rng);
     s.nodal_pressure_other[i] = random_double(rng);
   }
-  // The optional previous pressures (the extrapolated warm start): present at even sizes, absent at odd.
+  // The optional previous pressures (the extrapolated warm start) and the implicit viscous term's
+  // q: present at even sizes, absent at odd.
   if (n % 2 == 0) {
     s.nodal_pressure_previous.resize(n);
-    for (std::size_t i = 0; i < n; ++i) s.nodal_pressure_previous[i] = random_double(rng);
+    s.pressure_acceleration.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      s.nodal_pressure_previous[i] = random_double(rng);
+      s.pressure_acceleration[i] = random_vec2(rng);
+    }
   }
   return s;
 }
@@ -152,7 +157,8 @@ bool same_checkpoint(const Checkpoint& a, const Checkpoint& b) {
          same_bytes(a.state.acceleration, b.state.acceleration) &&
          same_bytes(a.state.nodal_pressure, b.state.nodal_pressure) &&
          same_bytes(a.state.nodal_pressure_other, b.state.nodal_pressure_other) &&
-         same_bytes(a.state.nodal_pressure_previous, b.state.nodal_pressure_previous);
+         same_bytes(a.state.nodal_pressure_previous, b.state.nodal_pressure_previous) &&
+         same_bytes(a.state.pressure_acceleration, b.state.pressure_acceleration);
 }
 
 std::vector<char> read_bytes(const fs::path& path) {
@@ -335,6 +341,7 @@ TEST_P(RoundTrip, CheckpointGivesBackTheSameBytes) {
   EXPECT_SAME_BYTES(c.state.nodal_pressure, s.nodal_pressure);
   EXPECT_SAME_BYTES(c.state.nodal_pressure_other, s.nodal_pressure_other);
   EXPECT_SAME_BYTES(c.state.nodal_pressure_previous, s.nodal_pressure_previous);
+  EXPECT_SAME_BYTES(c.state.pressure_acceleration, s.pressure_acceleration);
   EXPECT_NO_THROW(c.state.check_consistent());
 }
 
@@ -359,10 +366,21 @@ TEST_F(StoreTest, EveryDatasetIsChunkedWithFletcher32AndAttributesAreTyped) {
   write_good_checkpoint(path, 10, 3);
   const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   ASSERT_GE(file, 0);
-  // 10 particles (even): random_state adds the optional nodal_pressure_previous.
-  const std::vector<std::string> expected = {
-      "acceleration", "flags", "id", "interface", "kind", "nodal_pressure", "nodal_pressure_other",
-      "nodal_pressure_previous", "phase", "position", "pressure", "pressure_other", "velocity"};
+  // 10 particles (even): random_state adds the optional nodal_pressure_previous and pressure_acceleration.
+  const std::vector<std::string> expected = {"acceleration",
+                                             "flags",
+                                             "id",
+                                             "interface",
+                                             "kind",
+                                             "nodal_pressure",
+                                             "nodal_pressure_other",
+                                             "nodal_pressure_previous",
+                                             "phase",
+                                             "position",
+                                             "pressure",
+                                             "pressure_acceleration",
+                                             "pressure_other",
+                                             "velocity"};
   for (const std::string& name : expected) {
     const hid_t dset = H5Dopen2(file, name.c_str(), H5P_DEFAULT);
     ASSERT_GE(dset, 0) << name;
@@ -464,7 +482,7 @@ TEST_F(StoreTest, NoSingleByteFlipGivesSilentlyWrongData) {
   const Checkpoint original = read_checkpoint(good);
   const std::vector<char> bytes = read_bytes(good);
   const auto chunks = all_chunks(good);
-  ASSERT_EQ(chunks.size(), 13u);  // one chunk per dataset (nodal_pressure_previous too: 6 particles, even)
+  ASSERT_EQ(chunks.size(), 14u);  // one chunk per dataset (the two optional ones too: 6 particles, even)
   const fs::path damaged = dir_ / "damaged.h5";
   std::size_t rejected = 0;
   std::size_t harmless = 0;

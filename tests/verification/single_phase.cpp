@@ -117,6 +117,52 @@ TEST(GravityDrivenChannel, SteadyProfileWithinOnePercentOfParabolaAtH40) {
   EXPECT_LT(worst_v, 0.01);
 }
 
+// method.viscous_term = implicit (backward Euler) is stable beyond the explicit viscous limit and
+// its steady state is the discrete steady equation's, so the channel reaches the same parabola in
+// a fraction of the steps; the explicit term at that step blows up.
+TEST(ImplicitViscousTerm, ChannelReachesTheParabolaWithStepsBeyondTheExplicitLimit) {
+  const double h = 1.0, dx = h / 40, nu = 0.1, g = 0.8;
+  CaseSpec c = channel_case(h, dx, nu, g);
+  c.time.end = 8.0;
+  c.method.viscous_term = mlpgr::ViscousTerm::implicit_euler;
+  const double explicit_limit = 0.25 * dx * dx / nu;  // the 2-D bound of explicit diffusion
+  c.time.max_dt = 4 * explicit_limit;
+  c.time.cfl = 0.5;  // the advective limit (dx / 2 at u_max = 1) stays above max_dt
+  Simulation sim(c, Simulation::initial_state(c));
+  int viscous_iterations = 0;
+  double largest_dt = 0;
+  while (sim.state().time < c.time.end - 1e-12) {
+    const auto& rep = sim.step(c.time.end - sim.state().time);
+    viscous_iterations = std::max(viscous_iterations, rep.viscous_iterations);
+    largest_dt = std::max(largest_dt, rep.dt.chosen);
+  }
+  const auto& st = sim.state();
+  const double umax = g * h * h / (8 * nu);
+  double worst = 0;
+  for (std::size_t i = 0; i < st.particles.size(); ++i) {
+    if (st.particles.kind[i] != Kind::fluid) continue;
+    const double y = st.particles.position[i].y();
+    worst = std::max(worst, std::abs(st.particles.velocity[i].x() - g / (2 * nu) * y * (h - y)) / umax);
+  }
+  std::printf(
+      "channel, implicit viscous term, dt = %.2e (4 x the explicit limit): t = %.2f in %lld steps, "
+      "max |u - u_exact| / u_max = %.3e, at most %d BiCGSTAB iterations per step\n",
+      largest_dt, st.time, static_cast<long long>(st.step), worst, viscous_iterations);
+  EXPECT_LT(worst, 0.01);
+  EXPECT_NEAR(largest_dt, c.time.max_dt, 1e-15);
+  EXPECT_LE(st.step, 1281);  // 8 / dt; the explicit term at its default 0.125 dx^2 / nu takes 10240
+  // The explicit term at the same step: amplification |1 - dt nu lambda| well above 1 for the
+  // shortest modes, so the run stops (the blow-up check, or a non-finite value).
+  CaseSpec e = channel_case(h, dx, nu, g);
+  e.time.fixed_dt = c.time.max_dt;
+  Simulation unstable(e, Simulation::initial_state(e));
+  EXPECT_THROW(
+      {
+        for (int k = 0; k < 400; ++k) unstable.step();
+      },
+      mlpgr::NumericalError);
+}
+
 namespace {
 
 CaseSpec taylor_green_case(double dx, double nu) {
@@ -175,6 +221,40 @@ TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   const double exact = 2 * nu * 2 * std::pow(2 * std::numbers::pi, 2);  // E ~ exp(-2 nu |k|^2 t), |k|^2 = 8 pi^2
   std::printf("Taylor-Green Re = 100, dx = 1/64: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = %.3f\n",
               -slope, exact, 100 * (-slope - exact) / exact, m, sim.state().time);
+  EXPECT_NEAR(-slope, exact, 0.03 * exact);
+}
+
+// The implicit viscous term on the Taylor-Green vortex, at the step of the explicit test above
+// (0.0625 dx^2 / nu): the decay rate within 3 % of the exact one. Measured +1.27 % (explicit
+// +1.39 %): at this step the viscous term's own time error, lambda dt / 2 = 0.06 % of the rate with
+// the other sign for backward Euler, is not the larger part of the error.
+TEST(ImplicitViscousTerm, TaylorGreenDecayRateWithinThreePercent) {
+  const double nu = 0.01;
+  CaseSpec c = taylor_green_case(1.0 / 64, nu);
+  c.method.remesh_interval = 20;
+  c.method.viscous_term = mlpgr::ViscousTerm::implicit_euler;
+  c.time.max_dt = 0.0625 * c.spacing * c.spacing / nu;
+  Simulation sim(c, taylor_green_state(c));
+  const double e0 = sim.diagnostics().kinetic_energy;
+  double st = 0, se = 0, stt = 0, ste = 0;
+  int m = 0;
+  while (true) {
+    const double e = sim.diagnostics().kinetic_energy;
+    if (e < 0.5 * e0) break;
+    const double t = sim.state().time, le = std::log(e);
+    st += t;
+    se += le;
+    stt += t * t;
+    ste += t * le;
+    ++m;
+    sim.step();
+  }
+  const double slope = (m * ste - st * se) / (m * stt - st * st);
+  const double exact = 2 * nu * 2 * std::pow(2 * std::numbers::pi, 2);
+  std::printf(
+      "Taylor-Green Re = 100, dx = 1/64, implicit viscous term: decay rate %.5f, exact %.5f, error %.2f %% "
+      "over %d steps to t = %.3f\n",
+      -slope, exact, 100 * (-slope - exact) / exact, m, sim.state().time);
   EXPECT_NEAR(-slope, exact, 0.03 * exact);
 }
 

@@ -77,6 +77,11 @@ enum class LinearSolverKind { gmres_amg, bicgstab_ilut, umfpack };
 /// The particle position update (`method.position_update`, docs/method.md §1): x + dt u^{n+1}
 /// (first order, the public MLPG_R code's), or with the second-order term (dt^2 / 2) (grad u) u.
 enum class PositionUpdate { second_order, first_order };
+/// The viscous term of the intermediate velocity (`method.viscous_term`, docs/method.md §1):
+/// explicit, u* = u^n + dt nu lap u^n (Eq. 3), or implicit, u* = u^n + dt nu lap v with v the
+/// backward-Euler prediction of u^{n+1} (one sparse solve per velocity component), which has no
+/// viscous time-step limit.
+enum class ViscousTerm { explicit_euler, implicit_euler };
 /// How the MLPG_R row takes the pressure at the sub-domain centre (method-notes §3.5): by MLS,
 /// p^h(x_I), or as the row particle's own nodal unknown p_I.
 enum class CentreTerm { mls, nodal };
@@ -106,6 +111,7 @@ struct MethodOptions {
   /// dx; remesh_interval is then not used. 0: by remesh_interval.
   double remesh_travel = 0.0;
   PositionUpdate position_update = PositionUpdate::second_order;
+  ViscousTerm viscous_term = ViscousTerm::explicit_euler;
   double gradient_radius = 2.0;   ///< SFDI gradient weight radius / dx
   LinearSolverKind solver = LinearSolverKind::gmres_amg;
   double solver_tolerance = 1e-8;  ///< relative residual of the iterative solver

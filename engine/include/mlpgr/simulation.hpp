@@ -42,7 +42,12 @@ struct StepReport {
   /// step ended with one, -1 when one was due but skipped (remesh_skipped says why), else 0.
   int remeshed = 0;
   std::string remesh_skipped;
+  /// method.viscous_term = implicit: BiCGSTAB iterations of the viscous solve (both components).
+  int viscous_iterations = 0;
 };
+
+/// Relative residual of the implicit viscous solve (method.viscous_term = implicit).
+inline constexpr double kViscousTolerance = 1e-10;
 
 struct Diagnostics {
   double max_speed = 0;       ///< largest particle speed (all particles)
@@ -89,6 +94,9 @@ class Simulation {
   NeighbourList wide_neighbours_;
   std::vector<Vec2> wide_positions_;
   double wide_radius_ = 0.0;  ///< the radius wide_neighbours_ were searched with
+  /// method.viscous_term = implicit: u* from u* - dt nu lap u* = u^n (docs/method.md §1).
+  void implicit_viscous_velocity(const ParticleSet& P, const NeighbourList& nb, double dt,
+                                 std::vector<Vec2>& u_star, StepReport& rep);
   /// The lists within r_s + R_I at these positions, from the cache (rebuilt if it does not hold them).
   void step_neighbours(std::span<const Vec2> positions, double radius, NeighbourList& out);
 

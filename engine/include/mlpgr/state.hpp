@@ -33,6 +33,12 @@ struct State {
   /// F_u = (u^{n+1} - u^n) / dt of the last step, per particle: the lagged acceleration of the
   /// interface term F_r' (seed Eqs. 20-21, method-notes §5.3).
   std::vector<Vec2> acceleration;
+  /// q = (u^{n+1} - u^n) / dt - nu lap v of the last step, per particle (fluid; 0 elsewhere): the
+  /// part of F_u that is not the viscous diffusion, i.e. g - grad p / rho plus, at interface
+  /// particles, the tangential-stress balance's change. Kept only with method.viscous_term =
+  /// implicit, whose prediction v of u^{n+1} takes it (docs/method.md §1); empty otherwise and
+  /// before the first step.
+  std::vector<Vec2> pressure_acceleration;
   /// The last pressure solution as MLS nodal parameters, per particle (own phase): the warm start
   /// of the iterative solver.
   std::vector<double> nodal_pressure;

@@ -23,6 +23,19 @@ using Mat2 = Eigen::Matrix2d;
 void velocity_laplacian(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
                         double support, std::span<Vec2> lap_u);
 
+/// The stencils of velocity_laplacian as weights: lap u_i = sum_k weight[k] (u_index[k] - u_i) over
+/// k in [offsets[i], offsets[i + 1]); empty at wall and dummy particles.
+struct LaplacianStencils {
+  std::vector<std::int64_t> offsets;
+  std::vector<std::int32_t> index;
+  std::vector<double> weight;
+};
+
+/// The stencils velocity_laplacian applies (the same particles and fallbacks), for the implicit
+/// viscous term. Throws NumericalError as velocity_laplacian does.
+void laplacian_stencils(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
+                        double support, LaplacianStencils& out);
+
 /// Reusable buffers of velocity_derivatives (one per thread).
 struct VelocityScratch {
   std::vector<Vec2> offsets, grad;
