@@ -327,12 +327,13 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
 // remeshings.
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheImplicitViscousTerm) {
   TempDir tmp("bubble-resume-implicit");
-  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
-                           " --quiet --threads 2 --set method.remesh_travel=0.3 --set method.viscous_term=implicit"
-                           " --set time.capillary_factor=2 --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
+  const std::string base =
+      q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
+      " --quiet --threads 2 --set method.remesh_travel=0.3 --set method.viscous_term=implicit"
+      " --set time.capillary_factor=2 --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
   expect_resume_equals_straight(tmp, base, 7,
-                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas", "area_liquid",
-                                 "solver_iterations", "solver_residual"});
+                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas",
+                                 "area_liquid", "solver_iterations", "solver_residual"});
 }
 
 // Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes
