@@ -7,6 +7,7 @@
 
 namespace mlpgr {
 
+/// A limit that does not apply is infinite: the viscous one with method.viscous_term = implicit.
 struct TimeStepLimits {
   double advective = std::numeric_limits<double>::infinity();  ///< cfl dx / |u|max
   double viscous = std::numeric_limits<double>::infinity();    ///< viscous_factor dx^2 / nu_max
