@@ -87,6 +87,20 @@ constexpr int kSetupIterations = 6;
 
 /// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
 /// the same bytes as inserting the entries one by one.
+/// The kinematic viscosity of fluid particle i's viscous term, explicit or implicit: its phase's;
+/// at interface particles under the low-viscosity condition (seed §3.1, Zhou et al. 2017) the
+/// averaged viscous force, taken as the mean viscosity times the two-sided Laplacian. The mean of
+/// the two one-sided Laplacians, each evaluated at the edge of its stencil, made the explicit step
+/// unstable (capillary wave, nu = 0.05, 32 per wavelength: blow-up at t = 0.2).
+double viscous_nu(const CaseSpec& spec, const ParticleSet& P, std::int64_t i) {
+  const auto nu = [&](int a) { return spec.fluids[a].viscosity / spec.fluids[a].density; };
+  if (spec.fluids.size() == 2 && P.is_interface(i) &&
+      spec.method.jump_condition == JumpCondition::low_viscosity) {
+    return 0.5 * (nu(0) + nu(1));
+  }
+  return nu(P.phase[i]);
+}
+
 SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
   const std::int64_t n = static_cast<std::int64_t>(rows.size());
   SparseMatrix m(n, cols);
@@ -345,21 +359,10 @@ const StepReport& Simulation::step(double max_dt) {
   if (implicit_viscous) {
     implicit_viscous_velocity(P, nb, dt, u_star, rep);
     u_diffused = u_star;
-  }
-  for (std::int64_t i = 0; i < n && !implicit_viscous; ++i) {
-    u_star[i] = P.velocity[i];
-    if (P.kind[i] != Kind::fluid) continue;
-    if (phases == 2 && P.is_interface(i) && !high_viscosity) {
-      // Low-viscosity condition (seed §3.1, Zhou et al. 2017): the averaged viscous force, taken
-      // as the mean viscosity times the two-sided Laplacian. The mean of the two one-sided
-      // Laplacians, each evaluated at the edge of its stencil, made the explicit step unstable
-      // (capillary wave, nu = 0.05, 32 per wavelength: blow-up at t = 0.2).
-      const double nu0 = spec_.fluids[0].viscosity / spec_.fluids[0].density;
-      const double nu1 = spec_.fluids[1].viscosity / spec_.fluids[1].density;
-      u_star[i] += dt * 0.5 * (nu0 + nu1) * lap_u[i];
-    } else {
-      const Fluid& f = spec_.fluids[P.phase[i]];
-      u_star[i] += dt * (f.viscosity / f.density) * lap_u[i];
+  } else {
+    for (std::int64_t i = 0; i < n; ++i) {
+      u_star[i] = P.velocity[i];
+      if (P.kind[i] == Kind::fluid) u_star[i] += dt * viscous_nu(spec_, P, i) * lap_u[i];
     }
   }
   // Tangential-stress continuity, seed Eq. (9): an interface particle's tangential velocity is the
@@ -1083,14 +1086,11 @@ void Simulation::implicit_viscous_velocity(const ParticleSet& P, const Neighbour
   // backward Euler with the last step's q, its acceleration less its diffusion (g - grad p / rho,
   // and the tangential-stress balance's change; State::pressure_acceleration, 0 before the first
   // step), and u* = u^n + dt nu lap v = v - dt q. The stencils are the explicit
-  // Laplacian's (velocity_laplacian), the wall particles' velocities known. nu is the coefficient
-  // the explicit step takes: the particle's phase, or at interface particles under the
-  // low-viscosity condition the mean of the two. One matrix, two right sides; BiCGSTAB with a
+  // Laplacian's (velocity_laplacian), the wall particles' velocities known, nu the explicit
+  // step's (viscous_nu). One matrix, two right sides; BiCGSTAB with a
   // diagonal preconditioner from u^n + dt F_u.
   const std::int64_t n = static_cast<std::int64_t>(P.size());
   const double rs = spec_.method.support_radius * spec_.spacing;
-  const bool low_viscosity =
-      spec_.fluids.size() == 2 && spec_.method.jump_condition == JumpCondition::low_viscosity;
   LaplacianStencils st;
   laplacian_stencils(P, spec_.domain, nb, rs, st);
   std::vector<std::int64_t> unknown(n, -1);
@@ -1124,12 +1124,7 @@ void Simulation::implicit_viscous_velocity(const ParticleSet& P, const Neighbour
   for (std::int64_t i = 0; i < n; ++i) {
     const std::int64_t r = unknown[i];
     if (r < 0) continue;
-    double nu = spec_.fluids[P.phase[i]].viscosity / spec_.fluids[P.phase[i]].density;
-    if (low_viscosity && P.is_interface(i)) {
-      nu = 0.5 * (spec_.fluids[0].viscosity / spec_.fluids[0].density +
-                  spec_.fluids[1].viscosity / spec_.fluids[1].density);
-    }
-    const double c = dt * nu;
+    const double c = dt * viscous_nu(spec_, P, i);
     double diagonal = 1.0;
     Vec2 rhs = P.velocity[i];
     if (!state_.pressure_acceleration.empty()) {

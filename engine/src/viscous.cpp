@@ -32,6 +32,26 @@ bool one_sided_stencil(const ParticleSet& particles, const Domain& domain, std::
   return wls_quadratic(s.offsets, support, s.grad, s.lap);
 }
 
+/// The stencil of velocity_laplacian (and laplacian_stencils) at fluid particle i, in the scratch
+/// buffers. Interface particles see both sides (their velocity is continuous across the
+/// interface); every other particle its own phase plus the interface particles, which bound its
+/// stencil as the wall particles do. A one-sided stencil with no such boundary row makes the
+/// explicit viscous step unstable (measured: growth at a rate ~ nu / dx^2 at a flat interface).
+/// A thin filament of one phase has too few particles of its own: it takes both phases' velocities
+/// (continuous across the interface) rather than stop. False when that is singular too.
+bool laplacian_stencil(const ParticleSet& particles, const Domain& domain,
+                       std::span<const std::int32_t> neighbours, std::size_t i, double support,
+                       VelocityScratch& s) {
+  const int phase = particles.is_interface(i) ? -1 : particles.phase[i];
+  return one_sided_stencil(particles, domain, neighbours, i, phase, support, s) ||
+         (phase >= 0 && one_sided_stencil(particles, domain, neighbours, i, -1, support, s));
+}
+
+[[noreturn]] void throw_singular_laplacian(std::int64_t id) {
+  throw NumericalError("viscous Laplacian: singular least-squares stencil at particle " + std::to_string(id) +
+                       " (too few neighbours of its phase)");
+}
+
 }  // namespace
 
 bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
@@ -100,33 +120,25 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
 #pragma omp parallel
   {
     VelocityScratch scratch;
-    Mat2 grad;
 #pragma omp for schedule(dynamic, 64)
     for (std::int64_t i = 0; i < n; ++i) {
       lap_u[i].setZero();
       if (particles.kind[i] != Kind::fluid) continue;
-      // Interface particles see both sides (their velocity is continuous across the interface);
-      // every other particle its own phase plus the interface particles, which bound its stencil
-      // as the wall particles do. A one-sided stencil with no such boundary row makes the explicit
-      // viscous step unstable (measured: growth at a rate ~ nu / dx^2 at a flat interface).
-      const int phase = particles.is_interface(i) ? -1 : particles.phase[i];
-      // A thin filament of one phase has too few particles of its own: take both phases' velocities
-      // (continuous across the interface) rather than stop.
-      if (!velocity_derivatives(particles, domain, neighbours.of(i), i, phase, support, scratch, grad, lap_u[i]) &&
-          (phase < 0 ||
-           !velocity_derivatives(particles, domain, neighbours.of(i), i, -1, support, scratch, grad, lap_u[i]))) {
+      if (!laplacian_stencil(particles, domain, neighbours.of(i), i, support, scratch)) {
 #pragma omp critical
         {
           if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
           failed = true;
         }
+        continue;
+      }
+      const Vec2& ui = particles.velocity[i];
+      for (std::size_t k = 0; k < scratch.used.size(); ++k) {
+        lap_u[i] += scratch.lap[k] * (particles.velocity[scratch.used[k]] - ui);
       }
     }
   }
-  if (failed) {
-    throw NumericalError("viscous Laplacian: singular least-squares stencil at particle " + std::to_string(failed_id) +
-                         " (too few neighbours of its phase)");
-  }
+  if (failed) throw_singular_laplacian(failed_id);
 }
 
 void laplacian_stencils(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
@@ -146,9 +158,7 @@ void laplacian_stencils(const ParticleSet& particles, const Domain& domain, cons
 #pragma omp for schedule(dynamic, 64)
     for (std::int64_t i = 0; i < n; ++i) {
       if (particles.kind[i] != Kind::fluid) continue;
-      const int phase = particles.is_interface(i) ? -1 : particles.phase[i];  // as velocity_laplacian
-      if (!one_sided_stencil(particles, domain, neighbours.of(i), i, phase, support, scratch) &&
-          (phase < 0 || !one_sided_stencil(particles, domain, neighbours.of(i), i, -1, support, scratch))) {
+      if (!laplacian_stencil(particles, domain, neighbours.of(i), i, support, scratch)) {
 #pragma omp critical
         {
           if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
@@ -162,10 +172,7 @@ void laplacian_stencils(const ParticleSet& particles, const Domain& domain, cons
       std::copy(scratch.lap.begin(), scratch.lap.end(), weight.begin() + start);
     }
   }
-  if (failed) {
-    throw NumericalError("viscous Laplacian: singular least-squares stencil at particle " +
-                         std::to_string(failed_id) + " (too few neighbours of its phase)");
-  }
+  if (failed) throw_singular_laplacian(failed_id);
   out.offsets.assign(n + 1, 0);
   for (std::int64_t i = 0; i < n; ++i) out.offsets[i + 1] = out.offsets[i] + count[i];
   out.index.resize(out.offsets[n]);

@@ -188,6 +188,38 @@ mlpgr::State taylor_green_state(const CaseSpec& c) {
   return s;
 }
 
+/// Runs the vortex of case c (viscosity nu) until its kinetic energy has halved. The measured rate is
+/// minus the least-squares slope of ln E(t) over the steps; E ~ exp(-2 nu |k|^2 t), |k|^2 = 8 pi^2.
+struct DecayRate {
+  double measured = 0, exact = 0, end = 0;
+  int steps = 0;
+  [[nodiscard]] double error_percent() const { return 100 * (measured - exact) / exact; }
+};
+
+DecayRate taylor_green_decay(const CaseSpec& c, double nu) {
+  Simulation sim(c, taylor_green_state(c));
+  const double e0 = sim.diagnostics().kinetic_energy;
+  double st = 0, se = 0, stt = 0, ste = 0;
+  int m = 0;
+  while (true) {
+    const double e = sim.diagnostics().kinetic_energy;
+    if (e < 0.5 * e0) break;
+    const double t = sim.state().time, le = std::log(e);
+    st += t;
+    se += le;
+    stt += t * t;
+    ste += t * le;
+    ++m;
+    sim.step();
+  }
+  DecayRate r;
+  r.measured = -(m * ste - st * se) / (m * stt - st * st);
+  r.exact = 2 * nu * 2 * std::pow(2 * std::numbers::pi, 2);
+  r.steps = m;
+  r.end = sim.state().time;
+  return r;
+}
+
 }  // namespace
 
 // 3 % on the decay rate at dx = L/64 up to half energy: issue 3's Taylor-Green verification.
@@ -205,23 +237,12 @@ TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   c.method.remesh_interval = 20;
   c.method.centre_term = mlpgr::CentreTerm::nodal;
   c.time.viscous_factor = 0.0625;
-  Simulation sim(c, taylor_green_state(c));
-  const double e0 = sim.diagnostics().kinetic_energy;
-  // Least-squares slope of ln E(t) until E has halved.
-  double st = 0, se = 0, stt = 0, ste = 0;
-  int m = 0;
-  while (true) {
-    const double e = sim.diagnostics().kinetic_energy;
-    if (e < 0.5 * e0) break;
-    const double t = sim.state().time, le = std::log(e);
-    st += t; se += le; stt += t * t; ste += t * le; ++m;
-    sim.step();
-  }
-  const double slope = (m * ste - st * se) / (m * stt - st * st);
-  const double exact = 2 * nu * 2 * std::pow(2 * std::numbers::pi, 2);  // E ~ exp(-2 nu |k|^2 t), |k|^2 = 8 pi^2
-  std::printf("Taylor-Green Re = 100, dx = 1/64: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = %.3f\n",
-              -slope, exact, 100 * (-slope - exact) / exact, m, sim.state().time);
-  EXPECT_NEAR(-slope, exact, 0.03 * exact);
+  const DecayRate r = taylor_green_decay(c, nu);
+  std::printf(
+      "Taylor-Green Re = 100, dx = 1/64: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = "
+      "%.3f\n",
+      r.measured, r.exact, r.error_percent(), r.steps, r.end);
+  EXPECT_NEAR(r.measured, r.exact, 0.03 * r.exact);
 }
 
 // The implicit viscous term on the Taylor-Green vortex, at the step of the explicit test above
@@ -234,28 +255,12 @@ TEST(ImplicitViscousTerm, TaylorGreenDecayRateWithinThreePercent) {
   c.method.remesh_interval = 20;
   c.method.viscous_term = mlpgr::ViscousTerm::implicit_euler;
   c.time.max_dt = 0.0625 * c.spacing * c.spacing / nu;
-  Simulation sim(c, taylor_green_state(c));
-  const double e0 = sim.diagnostics().kinetic_energy;
-  double st = 0, se = 0, stt = 0, ste = 0;
-  int m = 0;
-  while (true) {
-    const double e = sim.diagnostics().kinetic_energy;
-    if (e < 0.5 * e0) break;
-    const double t = sim.state().time, le = std::log(e);
-    st += t;
-    se += le;
-    stt += t * t;
-    ste += t * le;
-    ++m;
-    sim.step();
-  }
-  const double slope = (m * ste - st * se) / (m * stt - st * st);
-  const double exact = 2 * nu * 2 * std::pow(2 * std::numbers::pi, 2);
+  const DecayRate r = taylor_green_decay(c, nu);
   std::printf(
       "Taylor-Green Re = 100, dx = 1/64, implicit viscous term: decay rate %.5f, exact %.5f, error %.2f %% "
       "over %d steps to t = %.3f\n",
-      -slope, exact, 100 * (-slope - exact) / exact, m, sim.state().time);
-  EXPECT_NEAR(-slope, exact, 0.03 * exact);
+      r.measured, r.exact, r.error_percent(), r.steps, r.end);
+  EXPECT_NEAR(r.measured, r.exact, 0.03 * r.exact);
 }
 
 // The area of a material region is invariant in an incompressible flow. The first-order position
