@@ -1,6 +1,12 @@
 # Each .cpp in a test folder is one GoogleTest executable; the folder name is its ctest label
 # (unit, verification, smoke, runner, postproc), so `ctest -L unit` runs one group.
 include(GoogleTest)
+# One OpenMP thread per test unless the test asks for more (the thread-count tests call
+# omp_set_num_threads, the smoke runs pass --threads 2), and threads that sleep at a barrier
+# instead of spinning. ctest -j runs several tests at once, and with every test on all cores the
+# OpenMP barriers of the small systems waited for threads the scheduler had given to another test:
+# the gravity-driven channel took 367 s in a ctest -j2 against 28 s alone (2 threads) and 32 s on
+# one thread beside a busy core (2026-12-25).
 foreach(label IN ITEMS unit verification smoke runner postproc)
   file(GLOB _sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${label}/*.cpp")
   foreach(src IN LISTS _sources)
@@ -11,7 +17,8 @@ foreach(label IN ITEMS unit verification smoke runner postproc)
     target_compile_definitions(${target} PRIVATE
       MLPGR_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared" MLPGR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
     set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/tests")
-    gtest_discover_tests(${target} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${target} PROPERTIES LABELS ${label} ENVIRONMENT OMP_NUM_THREADS=1
+                         ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:passive DISCOVERY_TIMEOUT 60)
   endforeach()
 endforeach()
 
