@@ -51,6 +51,7 @@ TimeStepLimits time_step(const CaseSpec& spec, double max_speed, double cap) {
     lim.chosen = t.cfl * dx;
     lim.limited_by = "default";
   }
+  lim.binding = lim.limited_by;
   if (cap < lim.chosen) {
     lim.chosen = cap;
     lim.limited_by = "end";

@@ -141,31 +141,32 @@ double Progress::eta_seconds(double t) const {
   return std::max(0.0, t_end_ - t) * w / sim;
 }
 
-std::string Progress::line(double t, std::int64_t step, double dt) const {
-  char buf[256];
+std::string Progress::line(double t, std::int64_t step, double dt, std::string_view limit) const {
+  char buf[320];
   const double pct = t_end_ > 0.0 ? 100.0 * t / t_end_ : 0.0;
-  std::snprintf(buf, sizeof buf, "t = %.6g / %.6g (%.1f %%)  step %lld  dt %.3g  %.3g steps/s  ETA %s", t,
-                t_end_, pct, static_cast<long long>(step), dt, steps_per_second(),
+  const std::string by = limit.empty() ? std::string() : " (" + std::string(limit) + ")";
+  std::snprintf(buf, sizeof buf, "t = %.6g / %.6g (%.1f %%)  step %lld  dt %.3g%s  %.3g steps/s  ETA %s", t,
+                t_end_, pct, static_cast<long long>(step), dt, by.c_str(), steps_per_second(),
                 format_duration(eta_seconds(t)).c_str());
   return buf;
 }
 
-bool Progress::update(double t, std::int64_t step, double dt) {
+bool Progress::update(double t, std::int64_t step, double dt, std::string_view limit) {
   const auto now = Clock::now();
   samples_.push_back({now, t, step});
   while (samples_.size() > 2 && std::chrono::duration<double>(now - samples_[1].wall).count() > window_) {
     samples_.pop_front();
   }
   if (terminal_ && std::chrono::duration<double>(now - last_live_).count() >= 0.2) {
-    log_.live(line(t, step, dt));
+    log_.live(line(t, step, dt, limit));
     last_live_ = now;
   }
   if (std::chrono::duration<double>(now - last_log_).count() < log_interval_) return false;
   last_log_ = now;
   if (terminal_) {
-    log_.file_only(line(t, step, dt));
+    log_.file_only(line(t, step, dt, limit));
   } else {
-    log_.info(line(t, step, dt));
+    log_.info(line(t, step, dt, limit));
   }
   return true;
 }

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <deque>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "mlpgr/case.hpp"
@@ -34,10 +35,12 @@ class Progress {
 
   /// After each step. Returns true when the periodic line was written (a good moment to refresh
   /// status.json too).
-  bool update(double t, std::int64_t step, double dt);
+  /// `limit` names the time-step limit that set dt (TimeStepLimits::binding); empty: not shown.
+  bool update(double t, std::int64_t step, double dt, std::string_view limit = {});
 
-  /// The line as it is shown: "t = 0.25 / 1 (25.0 %)  step 120  dt 0.002  35.1 steps/s  ETA 0:00:21".
-  [[nodiscard]] std::string line(double t, std::int64_t step, double dt) const;
+  /// The line as it is shown:
+  /// "t = 0.25 / 1 (25.0 %)  step 120  dt 0.002 (capillary)  35.1 steps/s  ETA 0:00:21".
+  [[nodiscard]] std::string line(double t, std::int64_t step, double dt, std::string_view limit = {}) const;
 
   [[nodiscard]] double steps_per_second() const;
   /// Wall seconds to t_end at the recent rate; < 0 if unknown.

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <iostream>
 #include <limits>
@@ -179,6 +180,7 @@ class Session {
   std::unique_ptr<Simulation> sim_;
   std::unique_ptr<History> history_;
   std::unique_ptr<Progress> progress_;
+  bool viscous_hint_ = false;    ///< the note that the viscous limit sets dt was logged this session
   std::string last_checkpoint_;  ///< relative path
   std::int64_t last_checkpoint_step_ = -1;
   Clock::time_point last_checkpoint_wall_ = Clock::now();
@@ -551,7 +553,26 @@ int Session::loop() {
     profile_.add_step(row);
     step_seconds_.push_back(seconds_since(t0));
     if (step_seconds_.size() > 5) step_seconds_.pop_front();
-    if (progress_->update(now.time, now.step, now.dt)) record_status("running", "");
+    if (!viscous_hint_ && rep.dt.binding == "viscous") {
+      // Once per session: the explicit viscous term's stability limit is what a user can lift.
+      viscous_hint_ = true;
+      const auto g3 = [](double v) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.3g", v);
+        return std::string(b);
+      };
+      std::string next;
+      for (const auto& [value, name] :
+           {std::pair{rep.dt.advective, "advective"}, std::pair{rep.dt.gravity, "gravity"},
+            std::pair{rep.dt.capillary, "capillary"}}) {
+        if (std::isfinite(value)) next += std::string(next.empty() ? "" : ", ") + name + " " + g3(value);
+      }
+      log_.info("step " + std::to_string(now.step) +
+                ": the explicit viscous term's limit sets the time step (dt " + g3(rep.dt.viscous) +
+                (next.empty() ? "" : "; " + next) +
+                "); method.viscous_term = \"implicit\" has no such limit (docs/method.md section 1)");
+    }
+    if (progress_->update(now.time, now.step, now.dt, rep.dt.binding)) record_status("running", "");
   }
   log_.end_live();
   const State& s = sim_->state();

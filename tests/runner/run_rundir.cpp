@@ -375,6 +375,36 @@ TEST(Failure, ANumericalFailureExits3AndKeepsTheLastCheckpoint) {
   EXPECT_FALSE(fs::exists(out / "lock"));
 }
 
+TEST(TimeStepNote, TheExplicitViscousLimitIsNamedOnceAndNotWithTheImplicitTerm) {
+  // The channel at dx = 0.05 with nu = 1: the viscous limit 0.125 dx^2 / nu = 3.125e-4 is far below
+  // gravity's, so it sets every step; the log says so once, with the way out.
+  TempDir tmp("dt-note");
+  const std::string note = "the explicit viscous term's limit sets the time step (dt 0.000313; gravity";
+  const auto args = [&](const fs::path& out, const std::string& term) {
+    std::vector<std::string> a = {"run", case_file("poiseuille-channel").string(), "--out", out.string()};
+    for (const char* word :
+         {"--threads", "1", "--quiet", "--end-time", "0.003", "--set", "particles.spacing=0.05"}) {
+      a.emplace_back(word);
+    }
+    a.insert(a.end(), {"--set", "method.viscous_term=" + term});
+    return a;
+  };
+  ASSERT_EQ(run(args(tmp / "explicit", "explicit")).code, 0);
+  const std::string log = read_file(tmp / "explicit" / "log.txt");
+  EXPECT_TRUE(contains(log, note)) << log;
+  EXPECT_EQ(log.find(note), log.rfind(note)) << log;  // once, though it sets all 10 steps
+  EXPECT_TRUE(contains(log, "method.viscous_term = \"implicit\" has no such limit")) << log;
+  std::istringstream history(read_file(tmp / "explicit" / "history.csv"));
+  std::string line;
+  while (std::getline(history, line) && line.rfind("1,", 0) != 0) {
+  }
+  ASSERT_EQ(line.rfind("1,", 0), 0u) << "no row for step 1";  // step,time,dt,...
+  const double dt = std::stod(line.substr(line.find(',', line.find(',') + 1) + 1));
+  EXPECT_NEAR(dt, 0.125 * 0.05 * 0.05, 1e-15);
+  ASSERT_EQ(run(args(tmp / "implicit", "implicit")).code, 0);
+  EXPECT_FALSE(contains(read_file(tmp / "implicit" / "log.txt"), "viscous term's limit"));
+}
+
 TEST(Status, OneLinePerRunDirectory) {
   TempDir tmp("status");
   ASSERT_EQ(run(tank_args(tmp / "a", {"--quiet"})).code, 0);
@@ -469,10 +499,10 @@ TEST(Progress, WithoutATerminalALineGoesToTheLogEveryInterval) {
   mlpgr::runner::Log log(true);
   log.open(tmp / "log.txt");
   mlpgr::runner::Progress progress(log, false, 1.0, /*log_interval=*/0.0);
-  progress.update(0.25, 10, 0.025);
-  progress.update(0.5, 20, 0.025);
+  progress.update(0.25, 10, 0.025, "capillary");
+  progress.update(0.5, 20, 0.025, "capillary");
   const std::string text = read_file(tmp / "log.txt");
-  EXPECT_TRUE(contains(text, "t = 0.5 / 1 (50.0 %)  step 20  dt 0.025")) << text;
+  EXPECT_TRUE(contains(text, "t = 0.5 / 1 (50.0 %)  step 20  dt 0.025 (capillary)  ")) << text;
   EXPECT_TRUE(contains(text, "steps/s  ETA ")) << text;
   EXPECT_GT(progress.steps_per_second(), 0.0);
   // 0.25 of simulated time took the measured wall time w; the 0.5 left take 2 w.

@@ -14,7 +14,10 @@ struct TimeStepLimits {
   double gravity = std::numeric_limits<double>::infinity();    ///< gravity_factor sqrt(dx / |g|)
   double capillary = std::numeric_limits<double>::infinity();  ///< capillary_factor sqrt(rho_m dx^3 / (2 pi sigma))
   double chosen = 0;                                           ///< the dt taken
-  std::string_view limited_by;                                 ///< which limit chose it
+  std::string_view limited_by;                                 ///< which limit chose it ("end": the cap)
+  /// Which limit chose it before the cap: "advective", "viscous", "gravity", "capillary", "max_dt",
+  /// "fixed_dt" or "default" (nothing limits it). The progress line shows it.
+  std::string_view binding;
 };
 
 /// The step for the current maximum speed. fixed_dt > 0 overrides the limits; max_dt and cap
