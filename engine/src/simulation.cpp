@@ -85,13 +85,13 @@ void merge_row(Row& row) {
 /// solve took 64.0 instead of 59.6 ms per step.
 constexpr int kSetupIterations = 6;
 
-/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
-/// the same bytes as inserting the entries one by one.
 /// The kinematic viscosity of fluid particle i's viscous term, explicit or implicit: its phase's;
 /// at interface particles under the low-viscosity condition (seed §3.1, Zhou et al. 2017) the
 /// averaged viscous force, taken as the mean viscosity times the two-sided Laplacian. The mean of
 /// the two one-sided Laplacians, each evaluated at the edge of its stencil, made the explicit step
-/// unstable (capillary wave, nu = 0.05, 32 per wavelength: blow-up at t = 0.2).
+/// unstable before the one-sided stencils widened (capillary wave, nu = 0.05, 32 per wavelength:
+/// blow-up at t = 0.2); since, it runs and is closer to Prosperetti than both conditions
+/// (docs/method.md §7).
 double viscous_nu(const CaseSpec& spec, const ParticleSet& P, std::int64_t i) {
   const auto nu = [&](int a) { return spec.fluids[a].viscosity / spec.fluids[a].density; };
   if (spec.fluids.size() == 2 && P.is_interface(i) &&
@@ -101,6 +101,8 @@ double viscous_nu(const CaseSpec& spec, const ParticleSet& P, std::int64_t i) {
   return nu(P.phase[i]);
 }
 
+/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
+/// the same bytes as inserting the entries one by one.
 SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
   const std::int64_t n = static_cast<std::int64_t>(rows.size());
   SparseMatrix m(n, cols);

@@ -220,6 +220,15 @@ DecayRate taylor_green_decay(const CaseSpec& c, double nu) {
   return r;
 }
 
+/// Runs taylor_green_decay, prints its figures after `label` and checks the rate within 3 % of the
+/// exact one (issue 3's tolerance).
+void expect_decay_rate_within_three_percent(const CaseSpec& c, double nu, const char* label) {
+  const DecayRate r = taylor_green_decay(c, nu);
+  std::printf("%s: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = %.3f\n", label, r.measured,
+              r.exact, r.error_percent(), r.steps, r.end);
+  EXPECT_NEAR(r.measured, r.exact, 0.03 * r.exact);
+}
+
 }  // namespace
 
 // 3 % on the decay rate at dx = L/64 up to half energy: issue 3's Taylor-Green verification.
@@ -237,12 +246,7 @@ TEST(TaylorGreen, KineticEnergyDecayRateWithinThreePercentAtRe100) {
   c.method.remesh_interval = 20;
   c.method.centre_term = mlpgr::CentreTerm::nodal;
   c.time.viscous_factor = 0.0625;
-  const DecayRate r = taylor_green_decay(c, nu);
-  std::printf(
-      "Taylor-Green Re = 100, dx = 1/64: decay rate %.5f, exact %.5f, error %.2f %% over %d steps to t = "
-      "%.3f\n",
-      r.measured, r.exact, r.error_percent(), r.steps, r.end);
-  EXPECT_NEAR(r.measured, r.exact, 0.03 * r.exact);
+  expect_decay_rate_within_three_percent(c, nu, "Taylor-Green Re = 100, dx = 1/64");
 }
 
 // The implicit viscous term on the Taylor-Green vortex, at the step of the explicit test above
@@ -255,12 +259,7 @@ TEST(ImplicitViscousTerm, TaylorGreenDecayRateWithinThreePercent) {
   c.method.remesh_interval = 20;
   c.method.viscous_term = mlpgr::ViscousTerm::implicit_euler;
   c.time.max_dt = 0.0625 * c.spacing * c.spacing / nu;
-  const DecayRate r = taylor_green_decay(c, nu);
-  std::printf(
-      "Taylor-Green Re = 100, dx = 1/64, implicit viscous term: decay rate %.5f, exact %.5f, error %.2f %% "
-      "over %d steps to t = %.3f\n",
-      r.measured, r.exact, r.error_percent(), r.steps, r.end);
-  EXPECT_NEAR(r.measured, r.exact, 0.03 * r.exact);
+  expect_decay_rate_within_three_percent(c, nu, "Taylor-Green Re = 100, dx = 1/64, implicit viscous term");
 }
 
 // The area of a material region is invariant in an incompressible flow. The first-order position
