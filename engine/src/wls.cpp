@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "mlpgr/errors.hpp"
 #include "mlpgr/mls.hpp"
@@ -99,29 +100,49 @@ bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad
     return false;
   };
 
-  Mat5 a = Mat5::Zero();
+  // Each neighbour's weight once (0: not in the fit), for both loops. The normal matrix is
+  // symmetric: its lower triangle is summed, a(r, c) += (w q_r) q_c for c <= r, in the order of
+  // the neighbours, and copied to the upper one. That is the lower triangle a full outer product
+  // a += (w q) q^T gives, bit for bit, at 15 products per neighbour instead of 25; invert_spd
+  // factorises the lower triangle (its condition estimate reads both, and a full product's upper
+  // triangle differed from the lower one in the last bit).
+  thread_local std::vector<double> weight;
+  weight.resize(offsets.size());
+  double lower[15] = {};
   int used = 0;
-  for (const Vec2& d : offsets) {
+  for (std::size_t j = 0; j < offsets.size(); ++j) {
+    const Vec2& d = offsets[j];
     const double w = quartic_weight(d.norm() * inv_h);
-    if (w == 0.0 || d.squaredNorm() == 0.0) continue;
+    weight[j] = d.squaredNorm() == 0.0 ? 0.0 : w;
+    if (weight[j] == 0.0) continue;
     const Vec5 q = row(d);
-    a.noalias() += (w * q) * q.transpose();
+    int k = 0;
+    for (int r = 0; r < 5; ++r) {
+      const double wq = w * q[r];
+      for (int c = 0; c <= r; ++c) lower[k++] += wq * q[c];
+    }
     ++used;
   }
   if (used < 5) return zero();
+  Mat5 a;
+  for (int r = 0, k = 0; r < 5; ++r) {
+    for (int c = 0; c <= r; ++c, ++k) {
+      a(r, c) = lower[k];
+      a(c, r) = lower[k];
+    }
+  }
   Mat5 inv;
   double condition = 0.0;
   if (!detail::invert_spd<5>(a, max_condition, inv, condition)) return zero();
 
   for (std::size_t j = 0; j < offsets.size(); ++j) {
-    const Vec2& d = offsets[j];
-    const double w = quartic_weight(d.norm() * inv_h);
-    if (w == 0.0 || d.squaredNorm() == 0.0) {
+    const double w = weight[j];
+    if (w == 0.0) {
       if (!grad.empty()) grad[j].setZero();
       if (!lap.empty()) lap[j] = 0.0;
       continue;
     }
-    const Vec5 c = w * (inv * row(d));
+    const Vec5 c = w * (inv * row(offsets[j]));
     if (!grad.empty()) grad[j] = Vec2(c[0] * inv_h, c[1] * inv_h);
     if (!lap.empty()) lap[j] = (c[2] + c[4]) * inv_h * inv_h;
   }
