@@ -101,22 +101,30 @@ double viscous_nu(const CaseSpec& spec, const ParticleSet& P, std::int64_t i) {
   return nu(P.phase[i]);
 }
 
-/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row), filled in parallel:
-/// the same bytes as inserting the entries one by one.
-SparseMatrix to_csr(const std::vector<Row>& rows, std::int64_t cols) {
-  const std::int64_t n = static_cast<std::int64_t>(rows.size());
+/// Rows of the pressure system are built one at a time and appended, in row order, to the buffer
+/// of their chunk of kRowChunk consecutive rows (the assembly loop's dynamic schedule hands each
+/// chunk to one thread, which takes its rows in order).
+constexpr std::int64_t kRowChunk = 64;
+
+/// The compressed row-major matrix of sorted, duplicate-free rows (merge_row) given as chunk buffers
+/// (row r is in chunks[r / kRowChunk], after the rows of its chunk before it) and the row sizes,
+/// filled in parallel: the same bytes as inserting the entries one by one.
+SparseMatrix to_csr(const std::vector<Row>& chunks, const std::vector<std::int64_t>& sizes,
+                    std::int64_t cols) {
+  const std::int64_t n = static_cast<std::int64_t>(sizes.size());
   SparseMatrix m(n, cols);
   std::vector<std::int64_t> start(static_cast<std::size_t>(n) + 1, 0);
-  for (std::int64_t r = 0; r < n; ++r) start[r + 1] = start[r] + static_cast<std::int64_t>(rows[r].size());
+  for (std::int64_t r = 0; r < n; ++r) start[r + 1] = start[r] + sizes[r];
   m.resizeNonZeros(start[n]);
   auto* outer = m.outerIndexPtr();
   auto* inner = m.innerIndexPtr();
   double* value = m.valuePtr();
   for (std::int64_t r = 0; r <= n; ++r) outer[r] = static_cast<SparseMatrix::StorageIndex>(start[r]);
+  const std::int64_t chunk_count = static_cast<std::int64_t>(chunks.size());
 #pragma omp parallel for schedule(static)
-  for (std::int64_t r = 0; r < n; ++r) {
-    std::int64_t at = start[r];
-    for (const auto& [col, v] : rows[r]) {
+  for (std::int64_t k = 0; k < chunk_count; ++k) {
+    std::int64_t at = start[std::min(n, k * kRowChunk)];
+    for (const auto& [col, v] : chunks[k]) {
       inner[at] = static_cast<SparseMatrix::StorageIndex>(col);
       value[at++] = v;
     }
@@ -552,7 +560,10 @@ const StepReport& Simulation::step(double max_dt) {
   // Output level: p = 0 at the highest wall particle; without walls the mean nodal pressure is zero.
   const std::int64_t reference = reference_wall_;
 
-  std::vector<Row> rows(nu), centre_rows(np);
+  // Row r of the matrix and of the centre rows: sizes here, entries in chunk r / kRowChunk.
+  std::vector<Row> chunk_rows(static_cast<std::size_t>((nu + kRowChunk - 1) / kRowChunk));
+  std::vector<Row> chunk_centre_rows(static_cast<std::size_t>((np + kRowChunk - 1) / kRowChunk));
+  std::vector<std::int64_t> row_size(nu, 0), centre_row_size(np, 0);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nu);
   std::vector<double> centre_const(np, 0.0);
   MlpgrGeometry geo{rs, ri, spec_.method.quadrature_points, MlsOptions{}, spec_.method.centre_term};
@@ -578,6 +589,7 @@ const StepReport& Simulation::step(double max_dt) {
     std::vector<double> lhs, centre, phi;
     std::vector<Vec2> flux, offsets, grad;
     std::vector<std::int32_t> nodes;
+    Row row_buffer, centre_row_buffer;  // the row being built (kept across rows: no allocation per row)
     const auto fail = [&](std::int64_t id, const char* what) {
 #pragma omp critical
       {
@@ -587,7 +599,7 @@ const StepReport& Simulation::step(double max_dt) {
         }
       }
     };
-#pragma omp for schedule(dynamic, 64)
+#pragma omp for schedule(dynamic, kRowChunk)
     for (std::int64_t r = 0; r < np; ++r) {
       const std::int64_t i = particle_of[r];
       const int a = phase_of[r];
@@ -602,8 +614,8 @@ const StepReport& Simulation::step(double max_dt) {
       lhs.resize(m);
       centre.resize(m);
       flux.resize(m);
-      Row& row = rows[r];
-      Row& crow = centre_rows[r];
+      Row& row = row_buffer;
+      Row& crow = centre_row_buffer;
       row.clear();
       crow.clear();
       bool identity_centre = false;
@@ -775,23 +787,24 @@ const StepReport& Simulation::step(double max_dt) {
       }
       merge_row(row);
       merge_row(crow);
+      row_size[r] = static_cast<std::int64_t>(row.size());
+      centre_row_size[r] = static_cast<std::int64_t>(crow.size());
+      Row& chunk = chunk_rows[r / kRowChunk];
+      chunk.insert(chunk.end(), row.begin(), row.end());
+      Row& centre_chunk = chunk_centre_rows[r / kRowChunk];
+      centre_chunk.insert(centre_chunk.end(), crow.begin(), crow.end());
     }
   }
   if (failed_id >= 0) {
     throw NumericalError(where(state_, dt) + ": " + failed_what + " " + std::to_string(failed_id));
   }
   rep.rows_with_fallback = fallback_rows;
-  rows[lambda_column].reserve(np);
-  for (std::int64_t r = 0; r < np; ++r) rows[lambda_column].emplace_back(r, 1.0 / static_cast<double>(np));
+  Row& lambda_row = chunk_rows[lambda_column / kRowChunk];  // row np, the last one
+  lambda_row.reserve(lambda_row.size() + static_cast<std::size_t>(np));
+  for (std::int64_t r = 0; r < np; ++r) lambda_row.emplace_back(r, 1.0 / static_cast<double>(np));
+  row_size[lambda_column] = np;
 
-  SparseMatrix a = to_csr(rows, nu), c = to_csr(centre_rows, nu);
-  // The rows are freed in parallel (about as they were allocated): freed by one thread at the end
-  // of the step they took 1 % of the bubble's 2-thread step there (dx = 1/80, glibc's _int_free).
-#pragma omp parallel for schedule(static)
-  for (std::int64_t r = 0; r < nu; ++r) {
-    Row().swap(rows[r]);
-    if (r < np) Row().swap(centre_rows[r]);
-  }
+  SparseMatrix a = to_csr(chunk_rows, row_size, nu), c = to_csr(chunk_centre_rows, centre_row_size, nu);
   rep.timings.mls = std::min(mls_seconds / assembly_threads, wall_clock() - t0);
   rep.timings.assembly = wall_clock() - t0 - rep.timings.mls;
 
