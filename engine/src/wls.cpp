@@ -103,9 +103,10 @@ bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad
   // Each neighbour's weight once (0: not in the fit), for both loops. The normal matrix is
   // symmetric: its lower triangle is summed, a(r, c) += (w q_r) q_c for c <= r, in the order of
   // the neighbours, and copied to the upper one. That is the lower triangle a full outer product
-  // a += (w q) q^T gives, bit for bit, at 15 products per neighbour instead of 25; invert_spd
-  // factorises the lower triangle (its condition estimate reads both, and a full product's upper
-  // triangle differed from the lower one in the last bit).
+  // a += (w q) q^T gives, bit for bit, at 15 products per neighbour instead of 25, and invert_spd
+  // factorises the lower triangle. Its condition estimate also reads the upper one, where the full
+  // product could differ from the lower in the last bit: only a stencil whose condition lies
+  // within that rounding of max_condition could be judged the other way.
   thread_local std::vector<double> weight;
   weight.resize(offsets.size());
   double lower[15] = {};
