@@ -123,7 +123,7 @@ SparseMatrix to_csr(const std::vector<Row>& chunks, const std::vector<std::int64
   const std::int64_t chunk_count = static_cast<std::int64_t>(chunks.size());
 #pragma omp parallel for schedule(static)
   for (std::int64_t k = 0; k < chunk_count; ++k) {
-    std::int64_t at = start[std::min(n, k * kRowChunk)];
+    std::int64_t at = start[k * kRowChunk];  // k * kRowChunk < n: every chunk holds a row
     for (const auto& [col, v] : chunks[k]) {
       inner[at] = static_cast<SparseMatrix::StorageIndex>(col);
       value[at++] = v;
