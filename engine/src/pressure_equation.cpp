@@ -23,9 +23,50 @@ MlsBasis mls_at(const Vec2& x, std::span<const Vec2> positions, const Domain& do
   return mls_shape(scratch.offsets, support, options, phi).basis;
 }
 
+void mls_centres(int count, const Vec2* x_rows, const std::int32_t* const* nodes, const std::size_t* sizes,
+                 std::span<const Vec2> positions, const Domain& domain, double support,
+                 const MlsOptions& options, MlpgrScratch& scratch, double* const* phi, MlsBasis* basis) {
+  constexpr int L = detail::kMlsLanes;
+  const auto alone = [&](int l) {
+    basis[l] = mls_at(x_rows[l], positions, domain, std::span<const std::int32_t>(nodes[l], sizes[l]),
+                      support, options, scratch, std::span<double>(phi[l], sizes[l]));
+  };
+  if (count < 2 || options.highest != MlsBasis::quadratic) {  // one row costs a whole group of lanes
+    for (int l = 0; l < count; ++l) alone(l);
+    return;
+  }
+  std::size_t n = 0;
+  for (int l = 0; l < count; ++l) n = std::max(n, sizes[l]);
+  scratch.lane_x.resize(n * L);
+  scratch.lane_y.resize(n * L);
+  scratch.lane_phi.resize(n * L);
+  for (int l = 0; l < L; ++l) {
+    const int row = std::min(l, count - 1);  // unused lanes repeat the last row
+    for (std::size_t k = 0; k < n; ++k) {
+      // Past its own nodes a lane gets offsets at twice the support: weight +0.
+      const Vec2 d =
+          k < sizes[row] ? domain.delta(x_rows[row], positions[nodes[row][k]]) : Vec2(2.0 * support, 0.0);
+      scratch.lane_x[k * L + l] = d.x();
+      scratch.lane_y[k * L + l] = d.y();
+    }
+  }
+  bool ok[L] = {};
+  detail::mls_quadratic_lanes(scratch.lane_x.data(), scratch.lane_y.data(), n, support, options,
+                              scratch.lane_phi.data(), ok);
+  for (int l = 0; l < count; ++l) {
+    if (!ok[l]) {
+      alone(l);
+      continue;
+    }
+    for (std::size_t k = 0; k < sizes[l]; ++k) phi[l][k] = scratch.lane_phi[k * L + l];
+    basis[l] = MlsBasis::quadratic;
+  }
+}
+
 MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Domain& domain,
                    std::span<const std::int32_t> nodes, const MlpgrGeometry& geometry, MlpgrScratch& scratch,
-                   std::span<double> lhs, std::span<double> centre, std::span<Vec2> flux) {
+                   std::span<double> lhs, std::span<double> centre, std::span<Vec2> flux,
+                   const double* centre_phi, MlsBasis centre_basis) {
   const std::size_t m = nodes.size();
   const std::int32_t row_node = nodes.empty() ? -1 : nodes[0];
   const int nq = geometry.quadrature_points;
@@ -44,17 +85,24 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
     }
   }
   const auto point = [&](int p) -> Vec2 { return p == nq ? x_row : Vec2(x_row + geometry.subdomain * direction[p]); };
-  const int points = nq + 1;
+  const int points = centre_phi ? nq : nq + 1;  // the points to fit here
   // Shape functions of every point: scratch.phi[p * m + k]. With the quadratic basis the fits run
   // kMlsLanes at a time (detail::mls_quadratic_lanes, the same bits as mls_shape); a point it
   // declines, and every point when the basis is not quadratic, goes through mls_shape.
   constexpr int L = detail::kMlsLanes;
-  scratch.phi.resize(static_cast<std::size_t>(points) * m);
+  scratch.phi.resize(static_cast<std::size_t>(nq + 1) * m);
   std::vector<MlsBasis>& basis = scratch.basis;
-  basis.assign(static_cast<std::size_t>(points), MlsBasis::quadratic);
+  basis.assign(static_cast<std::size_t>(nq + 1), MlsBasis::quadratic);
+  if (centre_phi) {
+    std::copy(centre_phi, centre_phi + m, scratch.phi.data() + static_cast<std::size_t>(nq) * m);
+    basis[nq] = centre_basis;
+  }
   const bool lanes = geometry.mls.highest == MlsBasis::quadratic;
   for (int first = 0; first < points; first += lanes ? L : 1) {
-    const int count = lanes ? std::min(L, points - first) : 0;
+    // A lone point (the centre, after the 8 quadrature points of the default) costs a whole group
+    // of lanes; mls_shape gives it the same bits for less.
+    const int left = points - first;
+    const int count = lanes && left > 1 ? std::min(L, left) : 0;
     bool ok[L] = {};
     if (count > 0) {
       scratch.lane_x.resize(m * L);

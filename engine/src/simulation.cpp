@@ -599,200 +599,251 @@ const StepReport& Simulation::step(double max_dt) {
         }
       }
     };
-#pragma omp for schedule(dynamic, kRowChunk)
-    for (std::int64_t r = 0; r < np; ++r) {
-      const std::int64_t i = particle_of[r];
-      const int a = phase_of[r];
-      const double rho = spec_.fluids[a].density;
-      // Stencil of phase a: the particle itself, then every neighbour that has a phase-a pressure.
-      nodes.clear();
-      nodes.push_back(static_cast<std::int32_t>(i));
-      for (std::int32_t j : nb.of(i)) {
-        if (ref(j, a).column >= 0) nodes.push_back(j);
-      }
-      const std::size_t m = nodes.size();
-      lhs.resize(m);
-      centre.resize(m);
-      flux.resize(m);
-      Row& row = row_buffer;
-      Row& crow = centre_row_buffer;
-      row.clear();
-      crow.clear();
-      bool identity_centre = false;
-      if (P.kind[i] == Kind::fluid && P.is_interface(i)) {
-        // Interface particle, seed Eqs. (20) (a = 1, "k") and (21) (a = 0, "l"), method-notes §5.3:
-        //   W p_a(r0) - sum_j Phi_j p_j / rho_j = -F_r' - F_v -/+ F_n,
-        // with linear MLS shape functions over the neighbours of both phases (not r0 itself),
-        // each entering with its own-phase pressure.
-        offsets.clear();
-        scratch.nodes.clear();
+    // The rows of a chunk: their stencils, and the MLS shape functions at the centres of its MLPG_R
+    // rows (fluid particles off the interface), kMlsLanes rows at a time (mls_centres).
+    constexpr int L = detail::kMlsLanes;
+    std::vector<std::int32_t> chunk_nodes;
+    std::vector<std::size_t> node_start(static_cast<std::size_t>(kRowChunk) + 1);
+    std::vector<double> chunk_centre;
+    std::vector<MlsBasis> centre_basis(static_cast<std::size_t>(kRowChunk));
+    const std::int64_t chunks = (np + kRowChunk - 1) / kRowChunk;
+#pragma omp for schedule(dynamic, 1)
+    for (std::int64_t chunk = 0; chunk < chunks; ++chunk) {
+      const std::int64_t first_row = chunk * kRowChunk, end_row = std::min(np, first_row + kRowChunk);
+      chunk_nodes.clear();
+      for (std::int64_t r = first_row; r < end_row; ++r) {
+        // Stencil of phase a: the particle itself, then every neighbour that has a phase-a pressure.
+        const std::int64_t i = particle_of[r];
+        node_start[r - first_row] = chunk_nodes.size();
+        chunk_nodes.push_back(static_cast<std::int32_t>(i));
         for (std::int32_t j : nb.of(i)) {
-          if (P.kind[j] == Kind::dummy) continue;
-          const Vec2 d = domain.delta(P.position[i], P.position[j]);
-          if (d.squaredNorm() >= rs * rs) continue;
-          offsets.push_back(d);
-          scratch.nodes.push_back(j);
+          if (ref(j, phase_of[r]).column >= 0) chunk_nodes.push_back(j);
         }
-        phi.resize(offsets.size());
-        const double t_mls = wall_clock();
-        const MlsReport mr = mls_shape(offsets, rs, linear_mls, phi);
-        mls_seconds += wall_clock() - t_mls;
-        if (mr.basis == MlsBasis::none) {
-          fail(P.id[i], "interface particle without neighbours");
-          continue;
+      }
+      node_start[end_row - first_row] = chunk_nodes.size();
+      chunk_centre.resize(chunk_nodes.size());
+      {
+        const double t_centres = wall_clock();
+        int count = 0;
+        Vec2 lane_x[L];
+        const std::int32_t* lane_nodes[L];
+        std::size_t lane_size[L];
+        double* lane_phi[L];
+        MlsBasis lane_basis[L];
+        std::int64_t lane_row[L];
+        const auto fit = [&] {
+          mls_centres(count, lane_x, lane_nodes, lane_size, P.position, domain, rs, geo.mls, scratch,
+                      lane_phi, lane_basis);
+          for (int l = 0; l < count; ++l) centre_basis[lane_row[l] - first_row] = lane_basis[l];
+          count = 0;
+        };
+        for (std::int64_t r = first_row; r < end_row; ++r) {
+          const std::int64_t i = particle_of[r];
+          if (P.kind[i] != Kind::fluid || P.is_interface(i)) continue;
+          const std::size_t at = node_start[r - first_row];
+          lane_x[count] = P.position[i];
+          lane_nodes[count] = chunk_nodes.data() + at;
+          lane_size[count] = node_start[r - first_row + 1] - at;
+          lane_phi[count] = chunk_centre.data() + at;
+          lane_row[count] = r;
+          if (++count == L) fit();
         }
-        if (mr.basis != MlsBasis::linear) ++fallback_rows;
-        double s_side[2] = {0.0, 0.0};
-        Vec2 d_side[2] = {Vec2::Zero(), Vec2::Zero()};
-        double w_sum = 0.0;
-        for (std::size_t k = 0; k < offsets.size(); ++k) {
-          const std::int32_t j = scratch.nodes[k];
-          const int b = P.phase[j];
-          s_side[b] += phi[k];
-          d_side[b] += phi[k] * offsets[k];
-          const double c = phi[k] / spec_.fluids[b].density;
-          row.emplace_back(slot[j][b], -c);
-        }
-        for (int b = 0; b < 2; ++b) w_sum += s_side[b] / spec_.fluids[b].density;
-        row.emplace_back(r, w_sum);
-        // F_r' = (g - F_u) . (D_l + D_k), F_u lagged one step (seed).
-        const double f_r = (spec_.gravity - state_.acceleration[i]).dot(d_side[0] + d_side[1]);
-        double f_v = 0.0, jump = 0.0;
-        const Vec2& nrm = geometry.normal[i];
-        if (high_viscosity) {
-          for (int b = 0; b < 2; ++b) {
-            const Fluid& fb = spec_.fluids[b];
-            f_v += (fb.viscosity / fb.density) * lap_side[i][b].dot(d_side[b]);
-            // tau_b,n = 2 mu_b n . (grad u)_b . n
-            const double tau = 2.0 * fb.viscosity * nrm.dot(grad_side[i][b] * nrm);
-            jump += b == 0 ? tau : -tau;
-          }
-        }
-        jump += sigma * geometry.kappa[i];  // J = p_0 - p_1
-        const double f_n = a == 1 ? -jump * s_side[0] / spec_.fluids[0].density
-                                  : jump * s_side[1] / spec_.fluids[1].density;
-        rhs[r] = -f_r - f_v + f_n;
-        identity_centre = true;
-      } else if (P.kind[i] == Kind::fluid) {
-        const double t_mls = wall_clock();
-        const MlsBasis worst = mlpgr_row(P.position[i], P.position, domain, nodes, geo, scratch, lhs, centre, flux);
-        mls_seconds += wall_clock() - t_mls;
-        if (worst != MlsBasis::quadratic) ++fallback_rows;
-        double b = 0.0;
-        for (std::size_t k = 0; k < m; ++k) b += flux[k].dot(u_star[nodes[k]]);
-        b *= rho * ri / (2.0 * dt);
-        for (std::size_t k = 0; k < m; ++k) {
-          if (lhs[k] == 0.0) continue;
-          const Ref q = ref(nodes[k], a);
-          row.emplace_back(q.column, lhs[k]);
-          b -= lhs[k] * q.offset;
-        }
-        rhs[r] = b;
-        row.emplace_back(lambda_column, -0.25 * ri * ri);
-      } else {
-        // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
-        // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
-        offsets.clear();
-        std::vector<std::int32_t>& used = scratch.nodes;
-        used.clear();
-        for (std::size_t k = 1; k < m; ++k) {
-          const std::int32_t j = nodes[k];
-          if (P.kind[j] == Kind::dummy) continue;
-          const Vec2 d = domain.delta(P.position[i], P.position[j]);
-          if (d.squaredNorm() >= rs * rs) continue;
-          offsets.push_back(d);
-          used.push_back(j);
-        }
-        grad.resize(offsets.size());
-        const double t_mls = wall_clock();
-        bool ok = wls_quadratic(offsets, rs, grad, {});
-        if (!ok) ok = sfdi_gradient(offsets, rs, grad);
-        mls_seconds += wall_clock() - t_mls;
-        if (!ok) {
-          // Last resort: the SFDI gradient over the whole neighbour list.
+        if (count > 0) fit();
+        mls_seconds += wall_clock() - t_centres;
+      }
+      for (std::int64_t r = first_row; r < end_row; ++r) {
+        const std::int64_t i = particle_of[r];
+        const int a = phase_of[r];
+        const double rho = spec_.fluids[a].density;
+        const std::size_t node_at = node_start[r - first_row];
+        nodes.assign(chunk_nodes.begin() + static_cast<std::ptrdiff_t>(node_at),
+                     chunk_nodes.begin() + static_cast<std::ptrdiff_t>(node_start[r - first_row + 1]));
+        const std::size_t m = nodes.size();
+        lhs.resize(m);
+        centre.resize(m);
+        flux.resize(m);
+        Row& row = row_buffer;
+        Row& crow = centre_row_buffer;
+        row.clear();
+        crow.clear();
+        bool identity_centre = false;
+        if (P.kind[i] == Kind::fluid && P.is_interface(i)) {
+          // Interface particle, seed Eqs. (20) (a = 1, "k") and (21) (a = 0, "l"), method-notes §5.3:
+          //   W p_a(r0) - sum_j Phi_j p_j / rho_j = -F_r' - F_v -/+ F_n,
+          // with linear MLS shape functions over the neighbours of both phases (not r0 itself),
+          // each entering with its own-phase pressure.
           offsets.clear();
-          used.clear();
-          for (std::size_t k = 1; k < m; ++k) {
-            if (P.kind[nodes[k]] == Kind::dummy) continue;
-            offsets.push_back(domain.delta(P.position[i], P.position[nodes[k]]));
-            used.push_back(nodes[k]);
+          scratch.nodes.clear();
+          for (std::int32_t j : nb.of(i)) {
+            if (P.kind[j] == Kind::dummy) continue;
+            const Vec2 d = domain.delta(P.position[i], P.position[j]);
+            if (d.squaredNorm() >= rs * rs) continue;
+            offsets.push_back(d);
+            scratch.nodes.push_back(j);
           }
-          grad.resize(offsets.size());
-          ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
-        }
-        if (!ok) {
-          // No usable stencil (only wall particles of this phase nearby, on a line): tie the
-          // pressure to the nearest particle of the phase hydrostatically,
-          // p_w - p_j = rho_a g . (x_w - x_j).
-          std::int32_t nearest = -1;
-          double best = std::numeric_limits<double>::infinity();
+          phi.resize(offsets.size());
+          const double t_mls = wall_clock();
+          const MlsReport mr = mls_shape(offsets, rs, linear_mls, phi);
+          mls_seconds += wall_clock() - t_mls;
+          if (mr.basis == MlsBasis::none) {
+            fail(P.id[i], "interface particle without neighbours");
+            continue;
+          }
+          if (mr.basis != MlsBasis::linear) ++fallback_rows;
+          double s_side[2] = {0.0, 0.0};
+          Vec2 d_side[2] = {Vec2::Zero(), Vec2::Zero()};
+          double w_sum = 0.0;
+          for (std::size_t k = 0; k < offsets.size(); ++k) {
+            const std::int32_t j = scratch.nodes[k];
+            const int b = P.phase[j];
+            s_side[b] += phi[k];
+            d_side[b] += phi[k] * offsets[k];
+            const double c = phi[k] / spec_.fluids[b].density;
+            row.emplace_back(slot[j][b], -c);
+          }
+          for (int b = 0; b < 2; ++b) w_sum += s_side[b] / spec_.fluids[b].density;
+          row.emplace_back(r, w_sum);
+          // F_r' = (g - F_u) . (D_l + D_k), F_u lagged one step (seed).
+          const double f_r = (spec_.gravity - state_.acceleration[i]).dot(d_side[0] + d_side[1]);
+          double f_v = 0.0, jump = 0.0;
+          const Vec2& nrm = geometry.normal[i];
+          if (high_viscosity) {
+            for (int b = 0; b < 2; ++b) {
+              const Fluid& fb = spec_.fluids[b];
+              f_v += (fb.viscosity / fb.density) * lap_side[i][b].dot(d_side[b]);
+              // tau_b,n = 2 mu_b n . (grad u)_b . n
+              const double tau = 2.0 * fb.viscosity * nrm.dot(grad_side[i][b] * nrm);
+              jump += b == 0 ? tau : -tau;
+            }
+          }
+          jump += sigma * geometry.kappa[i];  // J = p_0 - p_1
+          const double f_n = a == 1 ? -jump * s_side[0] / spec_.fluids[0].density
+                                    : jump * s_side[1] / spec_.fluids[1].density;
+          rhs[r] = -f_r - f_v + f_n;
+          identity_centre = true;
+        } else if (P.kind[i] == Kind::fluid) {
+          const double t_mls = wall_clock();
+          const MlsBasis worst =
+              mlpgr_row(P.position[i], P.position, domain, nodes, geo, scratch, lhs, centre, flux,
+                        chunk_centre.data() + node_at, centre_basis[r - first_row]);
+          mls_seconds += wall_clock() - t_mls;
+          if (worst != MlsBasis::quadratic) ++fallback_rows;
+          double b = 0.0;
+          for (std::size_t k = 0; k < m; ++k) b += flux[k].dot(u_star[nodes[k]]);
+          b *= rho * ri / (2.0 * dt);
+          for (std::size_t k = 0; k < m; ++k) {
+            if (lhs[k] == 0.0) continue;
+            const Ref q = ref(nodes[k], a);
+            row.emplace_back(q.column, lhs[k]);
+            b -= lhs[k] * q.offset;
+          }
+          rhs[r] = b;
+          row.emplace_back(lambda_column, -0.25 * ri * ri);
+        } else {
+          // Wall particle: Neumann row n . grad p_a = rho_a g . n with the one-sided quadratic
+          // least-squares gradient over fluid and wall neighbours of phase a (SFDI if that is singular).
+          offsets.clear();
+          std::vector<std::int32_t>& used = scratch.nodes;
+          used.clear();
           for (std::size_t k = 1; k < m; ++k) {
             const std::int32_t j = nodes[k];
             if (P.kind[j] == Kind::dummy) continue;
-            const double d2 = domain.delta(P.position[i], P.position[j]).squaredNorm();
-            if (d2 < best) {
-              best = d2;
-              nearest = j;
+            const Vec2 d = domain.delta(P.position[i], P.position[j]);
+            if (d.squaredNorm() >= rs * rs) continue;
+            offsets.push_back(d);
+            used.push_back(j);
+          }
+          grad.resize(offsets.size());
+          const double t_mls = wall_clock();
+          bool ok = wls_quadratic(offsets, rs, grad, {});
+          if (!ok) ok = sfdi_gradient(offsets, rs, grad);
+          mls_seconds += wall_clock() - t_mls;
+          if (!ok) {
+            // Last resort: the SFDI gradient over the whole neighbour list.
+            offsets.clear();
+            used.clear();
+            for (std::size_t k = 1; k < m; ++k) {
+              if (P.kind[nodes[k]] == Kind::dummy) continue;
+              offsets.push_back(domain.delta(P.position[i], P.position[nodes[k]]));
+              used.push_back(nodes[k]);
+            }
+            grad.resize(offsets.size());
+            ok = sfdi_gradient(offsets, 1.0001 * (rs + ri), grad);
+          }
+          if (!ok) {
+            // No usable stencil (only wall particles of this phase nearby, on a line): tie the
+            // pressure to the nearest particle of the phase hydrostatically,
+            // p_w - p_j = rho_a g . (x_w - x_j).
+            std::int32_t nearest = -1;
+            double best = std::numeric_limits<double>::infinity();
+            for (std::size_t k = 1; k < m; ++k) {
+              const std::int32_t j = nodes[k];
+              if (P.kind[j] == Kind::dummy) continue;
+              const double d2 = domain.delta(P.position[i], P.position[j]).squaredNorm();
+              if (d2 < best) {
+                best = d2;
+                nearest = j;
+              }
+            }
+            if (nearest < 0) {
+              fail(P.id[i], "singular Neumann stencil at wall particle");
+              continue;
+            }
+            row.emplace_back(r, 1.0);
+            row.emplace_back(slot[nearest][a], -1.0);
+            rhs[r] = rho * spec_.gravity.dot(domain.delta(P.position[nearest], P.position[i]));
+            identity_centre = true;
+          } else {
+            const Vec2& nrm = walls_.normal[i];
+            double diag = 0.0;
+            for (std::size_t k = 0; k < used.size(); ++k) {
+              const double c = grad[k].dot(nrm);
+              row.emplace_back(slot[used[k]][a], c);
+              diag -= c;
+            }
+            row.emplace_back(r, diag);
+            rhs[r] = rho * spec_.gravity.dot(nrm);
+            // A stencil cut by the interface as well as by the wall can lose the row's diagonal
+            // (see weighted_wall_row); healthy one-sided rows have |diag| / sum |c| >= 0.3.
+            double off = 0.0;
+            for (std::size_t k = 0; k + 1 < row.size(); ++k) off += std::abs(row[k].second);
+            Row mean;
+            if (std::abs(diag) < kMinWallDominance * off && at_contact_line(i, a) &&
+                weighted_wall_row(i, a, nodes, mean, rhs[r])) {
+              row.swap(mean);
+              identity_centre = true;
+              ++fallback_rows;
+            }
+            if (!identity_centre) {
+              const double t_centre = wall_clock();
+              mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
+              mls_seconds += wall_clock() - t_centre;
             }
           }
-          if (nearest < 0) {
-            fail(P.id[i], "singular Neumann stencil at wall particle");
-            continue;
-          }
-          row.emplace_back(r, 1.0);
-          row.emplace_back(slot[nearest][a], -1.0);
-          rhs[r] = rho * spec_.gravity.dot(domain.delta(P.position[nearest], P.position[i]));
-          identity_centre = true;
+        }
+        if (identity_centre) {
+          // The unknown is the pressure itself (a Dirichlet value for each phase's PPE).
+          crow.emplace_back(r, 1.0);
         } else {
-          const Vec2& nrm = walls_.normal[i];
-          double diag = 0.0;
-          for (std::size_t k = 0; k < used.size(); ++k) {
-            const double c = grad[k].dot(nrm);
-            row.emplace_back(slot[used[k]][a], c);
-            diag -= c;
+          // Centre shape functions: the physical pressure p_i = p^h(x_i) after the solve.
+          double cc = 0.0;
+          for (std::size_t k = 0; k < m; ++k) {
+            if (centre[k] == 0.0) continue;
+            const Ref q = ref(nodes[k], a);
+            crow.emplace_back(q.column, centre[k]);
+            cc += centre[k] * q.offset;
           }
-          row.emplace_back(r, diag);
-          rhs[r] = rho * spec_.gravity.dot(nrm);
-          // A stencil cut by the interface as well as by the wall can lose the row's diagonal
-          // (see weighted_wall_row); healthy one-sided rows have |diag| / sum |c| >= 0.3.
-          double off = 0.0;
-          for (std::size_t k = 0; k + 1 < row.size(); ++k) off += std::abs(row[k].second);
-          Row mean;
-          if (std::abs(diag) < kMinWallDominance * off && at_contact_line(i, a) &&
-              weighted_wall_row(i, a, nodes, mean, rhs[r])) {
-            row.swap(mean);
-            identity_centre = true;
-            ++fallback_rows;
-          }
-          if (!identity_centre) {
-            const double t_centre = wall_clock();
-            mls_at(P.position[i], P.position, domain, nodes, rs, geo.mls, scratch, centre);
-            mls_seconds += wall_clock() - t_centre;
-          }
+          centre_const[r] = cc;
         }
+        merge_row(row);
+        merge_row(crow);
+        row_size[r] = static_cast<std::int64_t>(row.size());
+        centre_row_size[r] = static_cast<std::int64_t>(crow.size());
+        Row& rows_of_chunk = chunk_rows[chunk];
+        rows_of_chunk.insert(rows_of_chunk.end(), row.begin(), row.end());
+        Row& centre_rows_of_chunk = chunk_centre_rows[chunk];
+        centre_rows_of_chunk.insert(centre_rows_of_chunk.end(), crow.begin(), crow.end());
       }
-      if (identity_centre) {
-        // The unknown is the pressure itself (a Dirichlet value for each phase's PPE).
-        crow.emplace_back(r, 1.0);
-      } else {
-        // Centre shape functions: the physical pressure p_i = p^h(x_i) after the solve.
-        double cc = 0.0;
-        for (std::size_t k = 0; k < m; ++k) {
-          if (centre[k] == 0.0) continue;
-          const Ref q = ref(nodes[k], a);
-          crow.emplace_back(q.column, centre[k]);
-          cc += centre[k] * q.offset;
-        }
-        centre_const[r] = cc;
-      }
-      merge_row(row);
-      merge_row(crow);
-      row_size[r] = static_cast<std::int64_t>(row.size());
-      centre_row_size[r] = static_cast<std::int64_t>(crow.size());
-      Row& chunk = chunk_rows[r / kRowChunk];
-      chunk.insert(chunk.end(), row.begin(), row.end());
-      Row& centre_chunk = chunk_centre_rows[r / kRowChunk];
-      centre_chunk.insert(centre_chunk.end(), crow.begin(), crow.end());
     }
   }
   if (failed_id >= 0) {

@@ -406,8 +406,8 @@ TEST(MlsWeight, QuarticSplineValues) {
 
 // mls_quadratic_lanes must give mls_shape's shape functions bit for bit wherever it accepts the
 // quadratic basis, and must decline (ok = false) wherever mls_shape does not use it. Random centres
-// over a jittered lattice and beyond its edges (few nodes, so fallbacks), each with 8 points on a
-// circle of 0.5 dx and the centre as the lanes, candidates reaching past the support; the first
+// over a jittered lattice and beyond its edges (few nodes, so fallbacks), each with kMlsLanes - 1
+// points on a circle of 0.5 dx and the centre as the lanes, candidates reaching past the support; the first
 // trial keeps only 5 candidates (too few for the quadratic basis in every lane).
 TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
   constexpr int L = detail::kMlsLanes;
@@ -462,18 +462,20 @@ TEST(MlsLanes, SameBitsAsMlsShapeAndDeclinesWhereItFallsBack) {
   }
   std::printf("lanes compared bit for bit: %d, declined: %d (quadratic in mls_shape: %d of %d)\n", compared,
               declined, quadratic_seen, 400 * L);
-  EXPECT_GT(compared, 3000);
+  EXPECT_GT(compared, 400 * L * 5 / 6);  // most lanes are inside the lattice
   EXPECT_GT(declined, 0);  // the edge points and the 5-node trial exercise the fallback
 }
 
 // mlpgr_row, which runs its fits as lanes, must give bit for bit the row built from one mls_shape
-// per point (the code before the lanes): N_q = 8 fills one group of lanes with the centre, 4 pads
-// it, 12 and 16 take two groups. Every row of a jittered lattice, periodic in x (minimum images).
+// per point (the code before the lanes): N_q = 8 fills one group of lanes and the centre goes
+// alone, 4 pads the group with the centre, 12 and 16 take two groups. Every row of a jittered
+// lattice, periodic in x (minimum images); each row a second time with its centre from
+// mls_centres, as the assembly does, in batches of 1 to kMlsLanes rows.
 TEST(MlsLanes, MlpgrRowEqualsOneMlsShapePerPoint) {
   const double dx = 0.1;
   const auto x = jittered_lattice(12, dx, Vec2(0.0, 0.0), 3);
   const Domain domain{Vec2(-0.05, -0.05), Vec2(1.15, 1.15), true, false};
-  int rows = 0;
+  int rows = 0, declined = 0;
   for (int nq : {4, 8, 12, 16}) {
     const MlpgrGeometry geo{2.5 * dx, 0.5 * dx, nq, {}, CentreTerm::mls};
     MlpgrScratch scratch;
@@ -485,6 +487,51 @@ TEST(MlsLanes, MlpgrRowEqualsOneMlsShapePerPoint) {
       std::vector<double> lhs(m), centre(m);
       std::vector<Vec2> flux(m);
       mlpgr_row(x[r], x, domain, nodes, geo, scratch, lhs, centre, flux);
+      // The same row with its centre fitted in lanes beside the centres of up to kMlsLanes - 1
+      // other rows (the next ones, with node lists of their own).
+      const int batch = 1 + static_cast<int>((r + nq) % detail::kMlsLanes);
+      std::vector<std::vector<std::int32_t>> batch_nodes(batch);
+      std::vector<std::vector<double>> batch_phi(batch);
+      std::vector<Vec2> batch_x(batch);
+      std::vector<const std::int32_t*> node_ptr(batch);
+      std::vector<std::size_t> sizes(batch);
+      std::vector<double*> phi_ptr(batch);
+      std::vector<MlsBasis> batch_basis(batch);
+      for (int b = 0; b < batch; ++b) {
+        const std::size_t rb = (r + b) % x.size();
+        batch_x[b] = x[rb];
+        batch_nodes[b] = {static_cast<std::int32_t>(rb)};
+        for (std::size_t j = 0; j < x.size(); ++j)
+          if (j != rb && domain.delta(x[rb], x[j]).norm() < 3.0 * dx)
+            batch_nodes[b].push_back(static_cast<std::int32_t>(j));
+        if (b == 1 && r % 7 == 0)
+          batch_nodes[b].resize(5);  // too few for the quadratic basis: a lane declines
+        batch_phi[b].assign(batch_nodes[b].size(), -1.0);
+        node_ptr[b] = batch_nodes[b].data();
+        sizes[b] = batch_nodes[b].size();
+        phi_ptr[b] = batch_phi[b].data();
+      }
+      mls_centres(batch, batch_x.data(), node_ptr.data(), sizes.data(), x, domain, geo.support, geo.mls,
+                  scratch, phi_ptr.data(), batch_basis.data());
+      for (int b = 0; b < batch; ++b) {
+        std::vector<double> alone(sizes[b]);
+        const MlsBasis basis_alone =
+            mls_at(batch_x[b], x, domain, batch_nodes[b], geo.support, geo.mls, scratch, alone);
+        ASSERT_EQ(batch_basis[b], basis_alone) << "row " << (r + b) % x.size();
+        if (basis_alone != MlsBasis::quadratic) ++declined;
+        for (std::size_t k = 0; k < sizes[b]; ++k)
+          ASSERT_EQ(batch_phi[b][k], alone[k]) << "row " << (r + b) % x.size();
+      }
+      std::vector<double> lhs2(m), centre2(m);
+      std::vector<Vec2> flux2(m);
+      mlpgr_row(x[r], x, domain, nodes, geo, scratch, lhs2, centre2, flux2, batch_phi[0].data(),
+                batch_basis[0]);
+      for (std::size_t k = 0; k < m; ++k) {
+        ASSERT_EQ(lhs2[k], lhs[k]) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(centre2[k], centre[k]) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(flux2[k].x(), flux[k].x()) << "N_q " << nq << " row " << r << " node " << k;
+        ASSERT_EQ(flux2[k].y(), flux[k].y()) << "N_q " << nq << " row " << r << " node " << k;
+      }
       std::vector<double> ref_lhs(m, 0.0), phi(m);
       std::vector<Vec2> ref_flux(m, Vec2::Zero()), offsets(m);
       const auto shape_at = [&](const Vec2& p) {
@@ -513,6 +560,7 @@ TEST(MlsLanes, MlpgrRowEqualsOneMlsShapePerPoint) {
     }
   }
   EXPECT_EQ(rows, 4 * 144);
+  EXPECT_GT(declined, 0);  // mls_centres' fallback to mls_at ran
 }
 
 TEST(MlsInput, BadArgumentsThrowInputError) {

@@ -71,8 +71,10 @@ template <int M>
 bool invert_spd(const Eigen::Matrix<double, M, M>& a, double max_condition, Eigen::Matrix<double, M, M>& inv,
                 double& condition);
 
-/// Lanes of mls_quadratic_lanes: the 8 quadrature points of an MLPG_R row and its centre.
-inline constexpr int kMlsLanes = 9;
+/// Lanes of mls_quadratic_lanes: the 8 quadrature points of an MLPG_R row, one AVX-512 vector of
+/// doubles (with 9 lanes, the quadrature points and the centre, the ninth lane doubled the
+/// instructions of every step of the fit: a scalar remainder).
+inline constexpr int kMlsLanes = 8;
 
 /// Shape functions Phi_j (no derivatives) of the quadratic basis at kMlsLanes evaluation points at once,
 /// for the same n candidate nodes. Entry j * kMlsLanes + l of ox, oy is x_j - x_l (minimum image) and

@@ -44,9 +44,24 @@ struct MlpgrScratch {
 ///   centre[k] = Phi_k(x_I)              (for the post-solve p_I = p^h(x_I); may be empty)
 ///   flux[k]   = (1/N_q) sum_q Phi_k(x_q) n_q   (so the velocity term is sum_k flux[k] . u*_k; may be empty)
 /// Returns the worst (highest-numbered) MLS basis used over the N_q + 1 evaluations.
+/// centre_phi, when given, holds Phi_k(x_I) already (m entries, from mls_centres, which batches the
+/// centres of several rows), and centre_basis the basis it was fitted with; the row then fits only
+/// its N_q quadrature points.
 MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Domain& domain,
                    std::span<const std::int32_t> nodes, const MlpgrGeometry& geometry, MlpgrScratch& scratch,
-                   std::span<double> lhs, std::span<double> centre, std::span<Vec2> flux);
+                   std::span<double> lhs, std::span<double> centre, std::span<Vec2> flux,
+                   const double* centre_phi = nullptr, MlsBasis centre_basis = MlsBasis::quadratic);
+
+/// MLS shape functions at the centres of `count` rows (at most detail::kMlsLanes) at once: row l
+/// has the point x_rows[l], the nodes nodes[l][0 .. sizes[l]) and the output phi[l] (sizes[l]
+/// entries); basis[l] is the basis used. Each is bit for bit what mls_at gives for that row alone:
+/// with the quadratic basis the rows are lanes of one detail::mls_quadratic_lanes call, the shorter
+/// node lists padded with nodes outside the support (weight +0, which leaves every sum as it is).
+/// mlpgr_row's N_q = 8 quadrature points fill the lanes, and a ninth lane, the row's centre, would
+/// double the instructions of every step of the fit.
+void mls_centres(int count, const Vec2* x_rows, const std::int32_t* const* nodes, const std::size_t* sizes,
+                 std::span<const Vec2> positions, const Domain& domain, double support,
+                 const MlsOptions& options, MlpgrScratch& scratch, double* const* phi, MlsBasis* basis);
 
 /// MLS shape functions of `nodes` at an arbitrary point x (for Dirichlet rows and for sampling).
 MlsBasis mls_at(const Vec2& x, std::span<const Vec2> positions, const Domain& domain,
