@@ -14,6 +14,36 @@ void fill_offsets(const Vec2& x, std::span<const Vec2> positions, const Domain& 
   for (std::size_t k = 0; k < nodes.size(); ++k) offsets[k] = domain.delta(x, positions[nodes[k]]);
 }
 
+/// Entry k * kMlsLanes + l of ox and oy: domain.delta(x[l], positions[nodes[k]]), as
+/// Domain::delta computes it (the same operations), one node at a time over the lanes.
+void fill_lanes(const Vec2* x, std::span<const Vec2> positions, const Domain& domain,
+                std::span<const std::int32_t> nodes, double* ox, double* oy) {
+  constexpr int L = detail::kMlsLanes;
+  double lx[L], ly[L];
+  for (int l = 0; l < L; ++l) {
+    lx[l] = x[l].x();
+    ly[l] = x[l].y();
+  }
+  const Vec2 length = domain.length();
+  for (std::size_t k = 0; k < nodes.size(); ++k) {
+    const Vec2& p = positions[nodes[k]];
+    const double px = p.x(), py = p.y();
+    double* rx = ox + k * L;
+    double* ry = oy + k * L;
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      rx[l] = px - lx[l];
+      ry[l] = py - ly[l];
+    }
+    if (domain.periodic_x) {
+      for (int l = 0; l < L; ++l) rx[l] -= length.x() * std::round(rx[l] / length.x());
+    }
+    if (domain.periodic_y) {
+      for (int l = 0; l < L; ++l) ry[l] -= length.y() * std::round(ry[l] / length.y());
+    }
+  }
+}
+
 }  // namespace
 
 MlsBasis mls_at(const Vec2& x, std::span<const Vec2> positions, const Domain& domain,
@@ -86,18 +116,26 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   }
   const auto point = [&](int p) -> Vec2 { return p == nq ? x_row : Vec2(x_row + geometry.subdomain * direction[p]); };
   const int points = centre_phi ? nq : nq + 1;  // the points to fit here
-  // Shape functions of every point: scratch.phi[p * m + k]. With the quadratic basis the fits run
-  // kMlsLanes at a time (detail::mls_quadratic_lanes, the same bits as mls_shape); a point it
-  // declines, and every point when the basis is not quadratic, goes through mls_shape.
+  // Shape functions of every point p: Phi_k(x_p) = src[p][k * stride[p]]. With the quadratic basis
+  // the fits run kMlsLanes at a time (detail::mls_quadratic_lanes, the same bits as mls_shape) and
+  // are read where the lanes left them (node-major, stride kMlsLanes) when they are one group;
+  // with more groups each is copied out to scratch.phi[p * m + k] before the next. A point the
+  // lanes decline, and every point when the basis is not quadratic, goes through mls_shape into
+  // scratch.phi.
   constexpr int L = detail::kMlsLanes;
   scratch.phi.resize(static_cast<std::size_t>(nq + 1) * m);
   std::vector<MlsBasis>& basis = scratch.basis;
   basis.assign(static_cast<std::size_t>(nq + 1), MlsBasis::quadratic);
+  std::vector<const double*>& src = scratch.point_phi;
+  std::vector<std::size_t>& stride = scratch.point_stride;
+  src.assign(static_cast<std::size_t>(nq + 1), nullptr);
+  stride.assign(static_cast<std::size_t>(nq + 1), 1);
   if (centre_phi) {
-    std::copy(centre_phi, centre_phi + m, scratch.phi.data() + static_cast<std::size_t>(nq) * m);
+    src[nq] = centre_phi;
     basis[nq] = centre_basis;
   }
   const bool lanes = geometry.mls.highest == MlsBasis::quadratic;
+  const bool one_group = lanes && points <= L;
   for (int first = 0; first < points; first += lanes ? L : 1) {
     // A lone point (the centre, after the 8 quadrature points of the default) costs a whole group
     // of lanes; mls_shape gives it the same bits for less.
@@ -108,22 +146,24 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
       scratch.lane_x.resize(m * L);
       scratch.lane_y.resize(m * L);
       scratch.lane_phi.resize(m * L);
-      for (int l = 0; l < L; ++l) {
-        const Vec2 x = point(first + std::min(l, count - 1));  // unused lanes repeat the last point
-        for (std::size_t k = 0; k < m; ++k) {
-          const Vec2 d = domain.delta(x, positions[nodes[k]]);
-          scratch.lane_x[k * L + l] = d.x();
-          scratch.lane_y[k * L + l] = d.y();
-        }
-      }
+      Vec2 x[L];
+      for (int l = 0; l < L; ++l)
+        x[l] = point(first + std::min(l, count - 1));  // unused lanes repeat the last point
+      fill_lanes(x, positions, domain, nodes, scratch.lane_x.data(), scratch.lane_y.data());
       detail::mls_quadratic_lanes(scratch.lane_x.data(), scratch.lane_y.data(), m, geometry.support, geometry.mls,
                                   scratch.lane_phi.data(), ok);
     }
     for (int l = 0; l < std::max(count, 1); ++l) {
       const int p = first + l;
       double* phi = scratch.phi.data() + static_cast<std::size_t>(p) * m;
+      src[p] = phi;
       if (count > 0 && ok[l]) {
-        for (std::size_t k = 0; k < m; ++k) phi[k] = scratch.lane_phi[k * L + l];
+        if (one_group) {
+          src[p] = scratch.lane_phi.data() + l;
+          stride[p] = L;
+        } else {
+          for (std::size_t k = 0; k < m; ++k) phi[k] = scratch.lane_phi[k * L + l];
+        }
       } else {
         basis[p] = mls_at(point(p), positions, domain, nodes, geometry.support, geometry.mls, scratch,
                           std::span<double>(phi, m));
@@ -131,26 +171,31 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
     }
   }
 
+  // Node by node, the points in order: each lhs[k] and flux[k] is the sum over q = 0 .. N_q - 1 it
+  // was when the points were summed one after the other.
   MlsBasis worst = MlsBasis::quadratic;
+  for (int p = 0; p <= nq; ++p) worst = std::max(worst, basis[p]);
   const double inv_nq = 1.0 / nq;
-  for (int q = 0; q < nq; ++q) {
-    const Vec2& n_q = direction[q];
-    const double* phi = scratch.phi.data() + static_cast<std::size_t>(q) * m;
-    worst = std::max(worst, basis[q]);
-    for (std::size_t k = 0; k < m; ++k) {
-      lhs[k] += inv_nq * phi[k];
-      if (!flux.empty()) flux[k] += (inv_nq * phi[k]) * n_q;
-    }
-  }
-  const double* phi = scratch.phi.data() + static_cast<std::size_t>(nq) * m;
-  worst = std::max(worst, basis[nq]);
+  const bool mls_centre = geometry.centre == CentreTerm::mls;
+  const double* centre_src = src[nq];
+  const std::size_t centre_stride = stride[nq];
   for (std::size_t k = 0; k < m; ++k) {
-    if (geometry.centre == CentreTerm::mls) {
-      lhs[k] -= phi[k];
-    } else if (nodes[k] == row_node) {
-      lhs[k] -= 1.0;
+    double l_k = lhs[k];
+    Vec2 f_k = Vec2::Zero();
+    for (int q = 0; q < nq; ++q) {
+      const double v = inv_nq * src[q][k * stride[q]];
+      l_k += v;
+      f_k += v * direction[q];
     }
-    if (!centre.empty()) centre[k] = phi[k];
+    const double phi_c = centre_src[k * centre_stride];
+    if (mls_centre) {
+      l_k -= phi_c;
+    } else if (nodes[k] == row_node) {
+      l_k -= 1.0;
+    }
+    lhs[k] = l_k;
+    if (!flux.empty()) flux[k] = f_k;
+    if (!centre.empty()) centre[k] = phi_c;
   }
   return worst;
 }

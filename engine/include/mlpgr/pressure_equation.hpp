@@ -34,6 +34,8 @@ struct MlpgrScratch {
   std::vector<std::int32_t> nodes;
   std::vector<double> lane_x, lane_y, lane_phi;  ///< mlpgr_row's kMlsLanes fits at a time
   std::vector<MlsBasis> basis;
+  std::vector<const double*> point_phi;  ///< mlpgr_row: where each point's shape functions are
+  std::vector<std::size_t> point_stride;
   std::vector<Vec2> directions;  ///< n_q of mlpgr_row's quadrature points (N_q entries, kept between rows)
 };
 
