@@ -83,6 +83,35 @@ double row_sum(const SparseMatrix& a, Eigen::Index i, const Get& get) {
   return (s0 + s1) + (s2 + s3);
 }
 
+/// row_sum(a, i, x) for an x that is zero outside the columns of entries [from, to) of row i
+/// (entry indices, within the row), bit for bit: each entry goes into the partial sum row_sum gives
+/// it (entry p of the row into sum p mod 4, the last len mod 4 entries into sum 0), in the same
+/// order. The entries left out would add a_ij x 0 = +-0, which leaves a sum as it is: a sum that
+/// starts at +0 never becomes -0.
+double row_sum_part(const SparseMatrix& a, Eigen::Index i, Eigen::Index from, Eigen::Index to,
+                    const double* x) {
+  const auto* inner = a.innerIndexPtr();
+  const double* value = a.valuePtr();
+  const Eigen::Index begin = a.outerIndexPtr()[i];
+  const Eigen::Index full = begin + (a.outerIndexPtr()[i + 1] - begin) / 4 * 4;  // end of the groups of 4
+  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  Eigen::Index k = from;
+  for (; k < to && k < full && ((k - begin) & 3) != 0; ++k) s[(k - begin) & 3] += value[k] * x[inner[k]];
+  double s0 = s[0], s1 = s[1], s2 = s[2], s3 = s[3];
+  for (; k + 4 <= to && k + 4 <= full; k += 4) {
+    s0 += value[k] * x[inner[k]];
+    s1 += value[k + 1] * x[inner[k + 1]];
+    s2 += value[k + 2] * x[inner[k + 2]];
+    s3 += value[k + 3] * x[inner[k + 3]];
+  }
+  s[0] = s0;
+  s[1] = s1;
+  s[2] = s2;
+  s[3] = s3;
+  for (; k < to; ++k) s[k < full ? (k - begin) & 3 : 0] += value[k] * x[inner[k]];
+  return (s[0] + s[1]) + (s[2] + s[3]);
+}
+
 /// Row i of A times x (row_sum).
 double row_product(const SparseMatrix& a, Eigen::Index i, const Eigen::VectorXd& x) {
   const double* xv = x.data();
@@ -288,6 +317,9 @@ class AmgPreconditioner {
   struct Level {
     SparseMatrix a;            ///< operator of this level
     Eigen::VectorXd inv_diag;  ///< 1 / a_ii (0 where a_ii = 0)
+    /// Per row, the first entry whose column is i or more (columns are sorted): where the
+    /// Gauss-Seidel sweep from zero stops (gauss_seidel_from_zero).
+    std::vector<std::int64_t> upper;
     SparseMatrix p;            ///< prolongation from the next coarser level (rows: this level)
     SparseMatrix r;            ///< restriction to it, p^T
     // Work vectors of a V-cycle, sized once in setup: right side, iterate, residual, the iterate
@@ -304,6 +336,7 @@ class AmgPreconditioner {
       Level level;
       level.a = std::move(a);
       level.inv_diag = inverse_diagonal(level.a);
+      level.upper = upper_starts(level.a);
       const Eigen::Index n = level.a.rows();
       // The finest level is always coarsened once, so that on small systems the preconditioner stays
       // a multigrid cycle rather than a direct solve (that is UMFPACK's job).
@@ -393,6 +426,20 @@ class AmgPreconditioner {
       }
     }
     return b;
+  }
+
+  static std::vector<std::int64_t> upper_starts(const SparseMatrix& a) {
+    const Eigen::Index n = a.rows();
+    std::vector<std::int64_t> upper(static_cast<std::size_t>(n));
+    const auto* outer = a.outerIndexPtr();
+    const auto* inner = a.innerIndexPtr();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      auto k = outer[i];
+      while (k < outer[i + 1] && inner[k] < i) ++k;
+      upper[i] = k;
+    }
+    return upper;
   }
 
   static Eigen::VectorXd inverse_diagonal(const SparseMatrix& a) {
@@ -500,12 +547,16 @@ class AmgPreconditioner {
 
   /// Hybrid Gauss-Seidel: kBlocks fixed row blocks swept in parallel, in order inside a block.
   /// The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
+  /// The row blocks of a Gauss-Seidel sweep on n rows. At least two on a level swept in parallel:
+  /// with one, the first coarse level of the vortex box at N = 1e4 (1710 rows, a third of the
+  /// finest level's entries) was swept by one thread while the other waited.
+  static Eigen::Index sweep_blocks(Eigen::Index n) {
+    return n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
+  }
+
   static void gauss_seidel(Level& l, bool forward) {
     const Eigen::Index n = l.a.rows();
-    // At least two blocks on a level swept in parallel: with one, the first coarse level of the
-    // vortex box at N = 1e4 (1710 rows, a third of the finest level's entries) was swept by one
-    // thread while the other waited.
-    const Eigen::Index blocks = n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
+    const Eigen::Index blocks = sweep_blocks(n);
     const double* b = l.b.data();
     const double* inv_diag = l.inv_diag.data();
     double* x = l.x.data();
@@ -532,6 +583,30 @@ class AmgPreconditioner {
     }
   }
 
+  /// gauss_seidel(l, true) when l.x is zero on entry, in fewer operations and with the same bits:
+  /// row i of a block [lo, hi) then sees x_j != 0 only for lo <= j < i (the rows of its block
+  /// swept before it), so row_sum_part sums those entries alone, and the copy of the iterate (all
+  /// zero) is not needed.
+  static void gauss_seidel_from_zero(Level& l) {
+    const Eigen::Index n = l.a.rows();
+    const Eigen::Index blocks = sweep_blocks(n);
+    const double* b = l.b.data();
+    const double* inv_diag = l.inv_diag.data();
+    double* x = l.x.data();
+    const auto* outer = l.a.outerIndexPtr();
+    const auto* inner = l.a.innerIndexPtr();
+    const std::int64_t* upper = l.upper.data();
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index blk = 0; blk < blocks; ++blk) {
+      const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
+      for (Eigen::Index i = lo; i < hi; ++i) {
+        auto from = outer[i];
+        while (from < upper[i] && inner[from] < lo) ++from;
+        x[i] += inv_diag[i] * (b[i] - row_sum_part(l.a, i, from, upper[i], x));
+      }
+    }
+  }
+
   /// One V-cycle on levels_[level] for its b, from its x.
   void cycle(std::size_t level) const {
     Level& l = levels_[level];
@@ -541,7 +616,14 @@ class AmgPreconditioner {
       Eigen::setNbThreads(0);
       return;
     }
-    for (int s = 0; s < parameters_.sweeps; ++s) gauss_seidel(l, true);
+    // Every level's cycle starts from x = 0 (apply, and c.x below).
+    for (int s = 0; s < parameters_.sweeps; ++s) {
+      if (s == 0) {
+        gauss_seidel_from_zero(l);
+      } else {
+        gauss_seidel(l, true);
+      }
+    }
     residual(l.a, l.b, l.x, l.residual);
     Level& c = levels_[level + 1];
     multiply(l.r, l.residual, c.b);
