@@ -148,7 +148,7 @@ SparseMatrix product(const SparseMatrix& a, const SparseMatrix& b, const Eigen::
   const auto* b_inner = b.innerIndexPtr();
   const double* b_value = b.valuePtr();
   // Rows in fixed chunks, each with its own output, concatenated in row order afterwards.
-  constexpr Eigen::Index kChunk = 64;  // small enough for the dynamic schedule to balance two threads on ~2000 rows
+  constexpr Eigen::Index kChunk = 256;  // small enough to balance two threads on a coarse level of ~2000 rows
   const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
   std::vector<std::vector<std::int64_t>> chunk_columns(static_cast<std::size_t>(chunks));
   std::vector<std::vector<double>> chunk_values(static_cast<std::size_t>(chunks));
@@ -158,7 +158,7 @@ SparseMatrix product(const SparseMatrix& a, const SparseMatrix& b, const Eigen::
     std::vector<std::int64_t> mark(static_cast<std::size_t>(m), -1);
     std::vector<double> sum(static_cast<std::size_t>(m), 0.0);
     std::vector<std::int64_t> columns;
-#pragma omp for schedule(dynamic, 1)  // rows of coarse levels vary in length
+#pragma omp for schedule(static)
     for (Eigen::Index chunk = 0; chunk < chunks; ++chunk) {
       auto& out_columns = chunk_columns[chunk];
       auto& out_values = chunk_values[chunk];
