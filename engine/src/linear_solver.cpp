@@ -545,8 +545,6 @@ class AmgPreconditioner {
     return product(a, tentative, &scale, &tentative, true);  // (I - omega D^-1 A) tentative
   }
 
-  /// Hybrid Gauss-Seidel: kBlocks fixed row blocks swept in parallel, in order inside a block.
-  /// The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
   /// The row blocks of a Gauss-Seidel sweep on n rows. At least two on a level swept in parallel:
   /// with one, the first coarse level of the vortex box at N = 1e4 (1710 rows, a third of the
   /// finest level's entries) was swept by one thread while the other waited.
@@ -554,6 +552,8 @@ class AmgPreconditioner {
     return n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
   }
 
+  /// Hybrid Gauss-Seidel: sweep_blocks(n) fixed row blocks swept in parallel, in order inside a
+  /// block. The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
   static void gauss_seidel(Level& l, bool forward) {
     const Eigen::Index n = l.a.rows();
     const Eigen::Index blocks = sweep_blocks(n);

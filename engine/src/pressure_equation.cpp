@@ -100,8 +100,6 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   const std::size_t m = nodes.size();
   const std::int32_t row_node = nodes.empty() ? -1 : nodes[0];
   const int nq = geometry.quadrature_points;
-  std::fill(lhs.begin(), lhs.end(), 0.0);
-  for (auto& f : flux) f.setZero();
 
   // The N_q quadrature points, then the centre: point p < nq is x_q = x_row + R_I n_q, point nq is
   // x_row. The directions n_q depend on N_q only: the scratch keeps them from row to row (its size
@@ -180,7 +178,7 @@ MlsBasis mlpgr_row(const Vec2& x_row, std::span<const Vec2> positions, const Dom
   const double* centre_src = src[nq];
   const std::size_t centre_stride = stride[nq];
   for (std::size_t k = 0; k < m; ++k) {
-    double l_k = lhs[k];
+    double l_k = 0.0;
     Vec2 f_k = Vec2::Zero();
     for (int q = 0; q < nq; ++q) {
       const double v = inv_nq * src[q][k * stride[q]];

@@ -527,7 +527,7 @@ const StepReport& Simulation::step(double max_dt) {
     }
     return false;
   };
-  const auto weighted_wall_row = [&](std::int64_t i, int a, const std::vector<std::int32_t>& nodes, Row& row,
+  const auto weighted_wall_row = [&](std::int64_t i, int a, std::span<const std::int32_t> nodes, Row& row,
                                      double& rhs_r) {
     double w_sum = 0.0, b = 0.0;
     for (std::size_t k = 1; k < nodes.size(); ++k) {
@@ -588,7 +588,6 @@ const StepReport& Simulation::step(double max_dt) {
     MlpgrScratch scratch;
     std::vector<double> lhs, centre, phi;
     std::vector<Vec2> flux, offsets, grad;
-    std::vector<std::int32_t> nodes;
     Row row_buffer, centre_row_buffer;  // the row being built (kept across rows: no allocation per row)
     const auto fail = [&](std::int64_t id, const char* what) {
 #pragma omp critical
@@ -656,8 +655,8 @@ const StepReport& Simulation::step(double max_dt) {
         const int a = phase_of[r];
         const double rho = spec_.fluids[a].density;
         const std::size_t node_at = node_start[r - first_row];
-        nodes.assign(chunk_nodes.begin() + static_cast<std::ptrdiff_t>(node_at),
-                     chunk_nodes.begin() + static_cast<std::ptrdiff_t>(node_start[r - first_row + 1]));
+        const std::span<const std::int32_t> nodes(chunk_nodes.data() + node_at,
+                                                  node_start[r - first_row + 1] - node_at);
         const std::size_t m = nodes.size();
         lhs.resize(m);
         centre.resize(m);
