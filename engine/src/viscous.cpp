@@ -12,10 +12,14 @@ namespace mlpgr {
 
 namespace {
 
-/// The one-sided stencil of velocity_derivatives: offsets, particles and quadratic WLS gradient and
-/// Laplacian coefficients in the scratch buffers. False when the stencil is singular.
-bool one_sided_stencil(const ParticleSet& particles, const Domain& domain, std::span<const std::int32_t> neighbours,
-                       std::size_t i, int phase, double support, VelocityScratch& s) {
+/// The coefficients a caller of one_sided_stencil reads (wls_quadratic computes only those).
+enum class Need { gradient, laplacian, both };
+
+/// The one-sided stencil of velocity_derivatives: offsets, particles and quadratic WLS gradient and/or
+/// Laplacian coefficients (as `need` says) in the scratch buffers. False when the stencil is singular.
+bool one_sided_stencil(const ParticleSet& particles, const Domain& domain,
+                       std::span<const std::int32_t> neighbours, std::size_t i, int phase, double support,
+                       VelocityScratch& s, Need need) {
   s.offsets.clear();
   s.used.clear();
   for (std::int32_t j : neighbours) {
@@ -27,8 +31,9 @@ bool one_sided_stencil(const ParticleSet& particles, const Domain& domain, std::
     s.offsets.push_back(d);
     s.used.push_back(j);
   }
-  s.lap.resize(s.offsets.size());
-  s.grad.resize(s.offsets.size());
+  const bool grad = need != Need::laplacian, lap = need != Need::gradient;
+  s.lap.resize(lap ? s.offsets.size() : 0);
+  s.grad.resize(grad ? s.offsets.size() : 0);
   return wls_quadratic(s.offsets, support, s.grad, s.lap);
 }
 
@@ -43,8 +48,8 @@ bool laplacian_stencil(const ParticleSet& particles, const Domain& domain,
                        std::span<const std::int32_t> neighbours, std::size_t i, double support,
                        VelocityScratch& s) {
   const int phase = particles.is_interface(i) ? -1 : particles.phase[i];
-  return one_sided_stencil(particles, domain, neighbours, i, phase, support, s) ||
-         (phase >= 0 && one_sided_stencil(particles, domain, neighbours, i, -1, support, s));
+  return one_sided_stencil(particles, domain, neighbours, i, phase, support, s, Need::laplacian) ||
+         (phase >= 0 && one_sided_stencil(particles, domain, neighbours, i, -1, support, s, Need::laplacian));
 }
 
 [[noreturn]] void throw_singular_laplacian(std::int64_t id) {
@@ -59,7 +64,7 @@ bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, st
                           double max_support) {
   grad.setZero();
   lap.setZero();
-  if (!one_sided_stencil(particles, domain, neighbours, i, phase, support, s)) return false;
+  if (!one_sided_stencil(particles, domain, neighbours, i, phase, support, s, Need::both)) return false;
   const double bound = kMaxOneSidedLaplacianWeight / (support * support);
   for (double radius = support; radius < max_support;) {
     double weight = 0.0;
@@ -68,8 +73,8 @@ bool velocity_derivatives(const ParticleSet& particles, const Domain& domain, st
     const double narrower = radius;
     radius = std::min(1.1 * radius, max_support);
     // The wider stencil holds the narrower one's points; should it still fail, keep the narrower.
-    if (!one_sided_stencil(particles, domain, neighbours, i, phase, radius, s)) {
-      one_sided_stencil(particles, domain, neighbours, i, phase, narrower, s);
+    if (!one_sided_stencil(particles, domain, neighbours, i, phase, radius, s, Need::both)) {
+      one_sided_stencil(particles, domain, neighbours, i, phase, narrower, s, Need::both);
       break;
     }
   }
@@ -95,7 +100,7 @@ bool tangential_stress_map(const ParticleSet& particles, const Domain& domain, s
   double coef[2] = {0.0, 0.0};
   double normal_coef = 0.0;
   for (int a = 0; a < 2; ++a) {
-    if (!one_sided_stencil(particles, domain, neighbours, i, a, support, s)) return false;
+    if (!one_sided_stencil(particles, domain, neighbours, i, a, support, s, Need::gradient)) return false;
     const double sign = a == 1 ? mu[1] : -mu[0];
     for (std::size_t k = 0; k < s.used.size(); ++k) {
       const Vec2& g = s.grad[k];

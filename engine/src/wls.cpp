@@ -136,6 +136,15 @@ bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad
   double condition = 0.0;
   if (!detail::invert_spd<5>(a, max_condition, inv, condition)) return zero();
 
+  // c = w (A^{-1} q_j), only the rows asked for: grad needs c[0], c[1], lap c[2] + c[4]. Each row
+  // is summed as Eigen 3.4 evaluates w * (inv * q) for these fixed sizes, (w A^{-1}) q: rows 0 to 3
+  // of the product in order, row 4 split in halves. The same bits as the whole product
+  // (tests/unit/wls.cpp checks it against it), at 10 or 15 products per neighbour instead of 30.
+  const auto product_row = [&](int r, double w, const Vec5& q) {
+    const double t0 = (w * inv(r, 0)) * q[0], t1 = (w * inv(r, 1)) * q[1], t2 = (w * inv(r, 2)) * q[2];
+    const double t3 = (w * inv(r, 3)) * q[3], t4 = (w * inv(r, 4)) * q[4];
+    return r < 4 ? (((t0 + t1) + t2) + t3) + t4 : (t0 + t1) + (t2 + (t3 + t4));
+  };
   for (std::size_t j = 0; j < offsets.size(); ++j) {
     const double w = weight[j];
     if (w == 0.0) {
@@ -143,9 +152,9 @@ bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad
       if (!lap.empty()) lap[j] = 0.0;
       continue;
     }
-    const Vec5 c = w * (inv * row(offsets[j]));
-    if (!grad.empty()) grad[j] = Vec2(c[0] * inv_h, c[1] * inv_h);
-    if (!lap.empty()) lap[j] = (c[2] + c[4]) * inv_h * inv_h;
+    const Vec5 q = row(offsets[j]);
+    if (!grad.empty()) grad[j] = Vec2(product_row(0, w, q) * inv_h, product_row(1, w, q) * inv_h);
+    if (!lap.empty()) lap[j] = (product_row(2, w, q) + product_row(4, w, q)) * inv_h * inv_h;
   }
   return true;
 }

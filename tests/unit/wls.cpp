@@ -13,6 +13,7 @@
 
 #include "../common/quadratics.hpp"
 #include "mlpgr/errors.hpp"
+#include "mlpgr/mls.hpp"
 
 namespace mlpgr {
 namespace {
@@ -120,6 +121,88 @@ TEST(WlsQuadratic, GradientAndLaplacianExactForQuadraticsOnOneSidedStencils) {
     EXPECT_LT(rg, 1e-10);  // 1e-10: as above
     EXPECT_LT(rl, 1e-10);
   }
+}
+
+/// The coefficients as wls_quadratic computed them before it summed only the product rows it needs:
+/// c_j = w_j (A^{-1} q_j) through Eigen's whole 5 x 5 product. False where wls_quadratic declines.
+bool wls_whole_product(const std::vector<Vec2>& offsets, double h, std::vector<Vec2>& grad,
+                       std::vector<double>& lap) {
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
+  const double inv_h = 1.0 / h;
+  const auto row = [inv_h](const Vec2& d) {
+    const double xi = d.x() * inv_h, eta = d.y() * inv_h;
+    Vec5 q;
+    q << xi, eta, 0.5 * xi * xi, xi * eta, 0.5 * eta * eta;
+    return q;
+  };
+  std::vector<double> weight(offsets.size());
+  double lower[15] = {};
+  int used = 0;
+  for (std::size_t j = 0; j < offsets.size(); ++j) {
+    const double w = quartic_weight(offsets[j].norm() * inv_h);
+    weight[j] = offsets[j].squaredNorm() == 0.0 ? 0.0 : w;
+    if (weight[j] == 0.0) continue;
+    const Vec5 q = row(offsets[j]);
+    for (int r = 0, k = 0; r < 5; ++r) {
+      for (int c = 0; c <= r; ++c) lower[k++] += w * q[r] * q[c];
+    }
+    ++used;
+  }
+  if (used < 5) return false;
+  Mat5 a, inv;
+  for (int r = 0, k = 0; r < 5; ++r) {
+    for (int c = 0; c <= r; ++c, ++k) a(r, c) = a(c, r) = lower[k];
+  }
+  double condition = 0.0;
+  if (!detail::invert_spd<5>(a, 1e12, inv, condition)) return false;
+  grad.assign(offsets.size(), Vec2::Zero());
+  lap.assign(offsets.size(), 0.0);
+  for (std::size_t j = 0; j < offsets.size(); ++j) {
+    if (weight[j] == 0.0) continue;
+    const Vec5 c = weight[j] * (inv * row(offsets[j]));
+    grad[j] = Vec2(c[0] * inv_h, c[1] * inv_h);
+    lap[j] = (c[2] + c[4]) * inv_h * inv_h;
+  }
+  return true;
+}
+
+// wls_quadratic sums only the rows of w A^{-1} q that its outputs need, in the order of Eigen's
+// whole product: bit for bit the same coefficients, whether it is asked for the gradient, the
+// Laplacian or both. Full and one-sided jittered stencils, at two supports.
+TEST(WlsQuadratic, RowsAskedForAreTheWholeProductsBits) {
+  const auto nodes = lattice(kLattice, kDx, 0.15, 33);
+  std::vector<std::size_t> index;
+  std::vector<Vec2> offsets, g_ref, g_both, g_only;
+  std::vector<double> l_ref, l_both, l_only;
+  int compared = 0;
+  for (const double h : {kSupport, 2.0 * kDx}) {
+    for (const Side side : {Side::full, Side::upper}) {
+      for (std::size_t i : interior(kLattice, 3)) {
+        stencil(nodes, kLattice, i, h, side, index, offsets);
+        const std::size_t n = offsets.size();
+        g_both.assign(n, Vec2::Zero());
+        l_both.assign(n, 0.0);
+        g_only.assign(n, Vec2::Zero());
+        l_only.assign(n, 0.0);
+        const bool ref = wls_whole_product(offsets, h, g_ref, l_ref);
+        ASSERT_EQ(wls_quadratic(offsets, h, g_both, l_both), ref) << "node " << i;
+        ASSERT_EQ(wls_quadratic(offsets, h, g_only, {}), ref);
+        ASSERT_EQ(wls_quadratic(offsets, h, {}, l_only), ref);
+        if (!ref) continue;
+        for (std::size_t k = 0; k < n; ++k) {
+          for (const auto* g : {&g_both, &g_only}) {
+            EXPECT_EQ((*g)[k].x(), g_ref[k].x()) << "node " << i << ", neighbour " << k;
+            EXPECT_EQ((*g)[k].y(), g_ref[k].y()) << "node " << i << ", neighbour " << k;
+          }
+          EXPECT_EQ(l_both[k], l_ref[k]) << "node " << i << ", neighbour " << k;
+          EXPECT_EQ(l_only[k], l_ref[k]) << "node " << i << ", neighbour " << k;
+        }
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 300);
 }
 
 // Exact linear reproduction: M^{-1} sum_j w d d^T g / r^2 = g (method-notes §3.4). 1e-12 relative: rounding
