@@ -216,12 +216,23 @@ SparseMatrix product(const SparseMatrix& a, const SparseMatrix& b, const Eigen::
   return c;
 }
 
-double relative_residual(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x) {
+/// r = b - A x of the current iterate, when `valid`: the solve's first residual, which GMRES starts
+/// from, and GMRES's last, which the solve reports. Passing it on saves two products with A per
+/// solve and gives the same bits as computing it again (the same function on the same x).
+struct Residual {
   Eigen::VectorXd r;
-  residual(a, b, x, r);
-  const double nb = norm(b), nr = norm(r);
-  return nb > 0.0 ? nr / nb : nr;
-}
+  bool valid = false;
+  /// ||b - A x|| / ||b|| (or ||b - A x|| for b = 0) for the x that r belongs to (r computed if it
+  /// is not valid).
+  double relative(const SparseMatrix& a, const Eigen::VectorXd& b, const Eigen::VectorXd& x) {
+    if (!valid) {
+      residual(a, b, x, r);
+      valid = true;
+    }
+    const double nb = norm(b), nr = norm(r);
+    return nb > 0.0 ? nr / nb : nr;
+  }
+};
 
 /// Divides every row (and its right side) by the row's largest absolute coefficient, so that rows
 /// of phases with very different densities, and Neumann against MLPG_R rows, weigh alike
@@ -701,8 +712,8 @@ double orthogonalise(const std::vector<Eigen::VectorXd>& v, int k, Eigen::Vector
 /// row-parallel loop or a fixed-block reduction, so the bytes do not depend on the thread count.
 /// Returns the iterations used; x holds the initial guess on entry.
 template <class Preconditioner>
-int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const Preconditioner& m, int restart,
-          int max_iterations, double tolerance, bool& converged) {
+int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const Preconditioner& m,
+          int restart, int max_iterations, double tolerance, bool& converged, Residual& res) {
   const Eigen::Index n = b.size();
   const double target = tolerance * norm(b);
   // The basis vectors are allocated as they are needed (73 of the 101 at N = 1e5), each from the
@@ -715,15 +726,23 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
     return v[static_cast<std::size_t>(k)].data();
   };
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(restart + 1, restart);
-  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), w(n), z(n), u(n);
+  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), z(n), u(n);
+  // w is the residual of x at the start of each cycle and at the end (res.r, which the caller
+  // may have computed for this x already), the new Krylov vector in between.
+  Eigen::VectorXd& w = res.r;
+  if (!res.valid) residual(a, b, x, w);
+  res.valid = false;
   std::vector<double> partial;
   int total = 0;
   converged = false;
+  bool first = true;
   while (total < max_iterations) {
-    residual(a, b, x, w);
+    if (!first) residual(a, b, x, w);
+    first = false;
     const double beta = norm(w);
     if (beta <= target) {
       converged = true;
+      res.valid = true;
       return total;
     }
     {
@@ -774,7 +793,8 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) x[i] += z[i];
   }
-  residual(a, b, x, w);
+  if (!first) residual(a, b, x, w);  // (first: no iteration was allowed, w is x's residual)
+  res.valid = true;
   converged = norm(w) <= target;
   return total;
 }
@@ -783,13 +803,16 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
 /// max_iterations: restarted GMRES (above) or Eigen's BiCGSTAB (van der Vorst 1992). Returns
 /// whether it converged.
 template <class Preconditioner>
-bool krylov_iterate(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options,
-                    const Preconditioner& preconditioner, int max_iterations, int& iterations) {
+bool krylov_iterate(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                    const SolverOptions& options, const Preconditioner& preconditioner, int max_iterations,
+                    int& iterations, Residual& res) {
   if (options.krylov == KrylovMethod::gmres) {
     bool converged = false;
-    iterations = gmres(a, b, x, preconditioner, options.gmres_restart, max_iterations, options.tolerance, converged);
+    iterations = gmres(a, b, x, preconditioner, options.gmres_restart, max_iterations, options.tolerance,
+                       converged, res);
     return converged;
   }
+  res.valid = false;  // BiCGSTAB moves x
   Eigen::Index iters = max_iterations;
   double error = options.tolerance;
   const bool ok = Eigen::internal::bicgstab(a, b, x, preconditioner, iters, error);
@@ -800,11 +823,12 @@ bool krylov_iterate(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::Vect
 /// The same with the preconditioner set up from A first. Returns whether it converged; false also
 /// when the preconditioner could not be set up (its info() then says so).
 template <class Preconditioner>
-bool krylov_solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, const SolverOptions& options,
-                  Preconditioner& preconditioner, int& iterations) {
+bool krylov_solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                  const SolverOptions& options, Preconditioner& preconditioner, int& iterations,
+                  Residual& res) {
   preconditioner.compute(a);
   if (preconditioner.info() != Eigen::Success) return false;
-  return krylov_iterate(a, b, x, options, preconditioner, options.max_iterations, iterations);
+  return krylov_iterate(a, b, x, options, preconditioner, options.max_iterations, iterations, res);
 }
 
 std::string method_name(const SolverOptions& o) {
@@ -856,7 +880,8 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
     report.ok = true;
     return report;
   }
-  report.initial_residual = relative_residual(a, b, x);
+  Residual res;  // of x, carried through the Krylov solves
+  report.initial_residual = res.relative(a, b, x);
 
   if (options.kind == LinearSolverKind::umfpack) {
     Eigen::SparseMatrix<double, Eigen::ColMajor, int> ac = a.cast<double>();
@@ -880,7 +905,8 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
       set_up = true;
       if (options.reuse_hierarchy && !hierarchy.empty()) {
         const int budget = std::min(options.max_iterations, std::max(options.reuse_max_iterations, 1));
-        converged = krylov_iterate(a, b, x, options, AmgAccess::of(hierarchy), budget, report.iterations);
+        converged =
+            krylov_iterate(a, b, x, options, AmgAccess::of(hierarchy), budget, report.iterations, res);
         report.hierarchy_rebuilt = !converged;
       }
       if (!converged) {
@@ -889,20 +915,20 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
         int more = 0;
         if (set_up) {
           converged = krylov_iterate(a, b, x, options, AmgAccess::of(hierarchy),
-                                     std::max(options.max_iterations - report.iterations, 0), more);
+                                     std::max(options.max_iterations - report.iterations, 0), more, res);
         }
         report.iterations += more;
       }
     } else if (options.preconditioner == Preconditioner::amg) {
       AmgPreconditioner amg;
-      converged = krylov_solve(a, b, x, options, amg, report.iterations);
+      converged = krylov_solve(a, b, x, options, amg, report.iterations, res);
       set_up = amg.info() == Eigen::Success;
       report.hierarchy_built = true;
     } else {
       Eigen::IncompleteLUT<double, SparseMatrix::StorageIndex> ilut;
       ilut.setDroptol(options.ilut_drop_tolerance);
       ilut.setFillfactor(options.ilut_fill_factor);
-      converged = krylov_solve(a, b, x, options, ilut, report.iterations);
+      converged = krylov_solve(a, b, x, options, ilut, report.iterations, res);
       set_up = ilut.info() == Eigen::Success;
     }
     if (!set_up) {
@@ -910,13 +936,14 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
       return report;
     }
     if (!converged) {
-      report.residual = relative_residual(a, b, x);
+      report.residual = res.relative(a, b, x);
       report.message = method_name(options) + " did not converge in " + std::to_string(report.iterations) +
                        " iterations (relative residual " + scientific(report.residual) + ")";
       return report;
     }
   }
-  report.residual = relative_residual(a, b, x);
+  if (options.kind == LinearSolverKind::umfpack) res.valid = false;  // x is the direct solve's
+  report.residual = res.relative(a, b, x);
   if (!std::isfinite(report.residual)) {
     report.message = "linear solve produced a non-finite solution";
     return report;
