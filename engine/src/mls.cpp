@@ -278,14 +278,25 @@ void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, doub
   // A lane that fails a test goes on with harmless values (1 under the square roots) and is declined.
   int good[L];
   for (int l = 0; l < L; ++l) good[l] = inside[l] > 0.0 && inside[l] >= options.min_quadratic ? 1 : 0;
+  // The diagonal copied out, then tested and scaled in loops of their own: read through a(k, k)
+  // inside the loop, with good updated in it, GCC left the square roots and divisions scalar, a
+  // sixth of this function's time (perf, bubble 1/80).
+  double diag[6][L];
+  for (int k = 0; k < 6; ++k) {
+    for (int l = 0; l < L; ++l) diag[k][l] = a(k, k)[l];
+  }
   double s[6][L];
   for (int k = 0; k < 6; ++k) {
-    const double* d = a(k, k);
 #pragma omp simd
     for (int l = 0; l < L; ++l) {
-      const bool fine = (d[l] > 0.0) & (d[l] <= std::numeric_limits<double>::max());  // > 0 and finite
-      good[l] &= fine ? 1 : 0;
-      s[k][l] = 1.0 / std::sqrt(fine ? d[l] : 1.0);
+      const double dl = diag[k][l];
+      const bool fine = (dl > 0.0) & (dl <= std::numeric_limits<double>::max());  // > 0 and finite
+      s[k][l] = 1.0 / std::sqrt(fine ? dl : 1.0);
+    }
+  }
+  for (int k = 0; k < 6; ++k) {
+    for (int l = 0; l < L; ++l) {
+      good[l] &= (diag[k][l] > 0.0) & (diag[k][l] <= std::numeric_limits<double>::max()) ? 1 : 0;
     }
   }
   double norm_b[L] = {};
