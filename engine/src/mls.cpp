@@ -320,10 +320,8 @@ void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, doub
       for (int l = 0; l < L; ++l) d[l] -= lo[c][k][l] * lo[c][k][l];
     }
 #pragma omp simd
-    for (int l = 0; l < L; ++l) {
-      good[l] &= d[l] > 0.0 ? 1 : 0;
-      lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
-    }
+    for (int l = 0; l < L; ++l) lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
+    for (int l = 0; l < L; ++l) good[l] &= d[l] > 0.0 ? 1 : 0;  // apart, as above
     for (int r = c + 1; r < 6; ++r) {
       const double* arc = a(r, c);
       double v[L];
