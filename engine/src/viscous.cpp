@@ -1,6 +1,7 @@
 #include "mlpgr/viscous.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -15,22 +16,29 @@ namespace {
 /// The coefficients a caller of one_sided_stencil reads (wls_quadratic computes only those).
 enum class Need { gradient, laplacian, both };
 
-/// The one-sided stencil of velocity_derivatives: offsets, particles and quadratic WLS gradient and/or
-/// Laplacian coefficients (as `need` says) in the scratch buffers. False when the stencil is singular.
-bool one_sided_stencil(const ParticleSet& particles, const Domain& domain,
-                       std::span<const std::int32_t> neighbours, std::size_t i, int phase, double support,
-                       VelocityScratch& s, Need need) {
-  s.offsets.clear();
-  s.used.clear();
+/// The particles of one_sided_stencil and their offsets x_j - x_i, in neighbour order.
+void gather_stencil(const ParticleSet& particles, const Domain& domain,
+                    std::span<const std::int32_t> neighbours, std::size_t i, int phase, double support,
+                    std::vector<Vec2>& offsets, std::vector<std::int32_t>& used) {
+  offsets.clear();
+  used.clear();
   for (std::int32_t j : neighbours) {
     const Kind kj = particles.kind[j];
     if (kj == Kind::dummy) continue;
     if (kj == Kind::fluid && phase >= 0 && particles.phase[j] != phase && !particles.is_interface(j)) continue;
     const Vec2 d = domain.delta(particles.position[i], particles.position[j]);
     if (d.squaredNorm() >= support * support) continue;
-    s.offsets.push_back(d);
-    s.used.push_back(j);
+    offsets.push_back(d);
+    used.push_back(j);
   }
+}
+
+/// The one-sided stencil of velocity_derivatives: offsets, particles and quadratic WLS gradient and/or
+/// Laplacian coefficients (as `need` says) in the scratch buffers. False when the stencil is singular.
+bool one_sided_stencil(const ParticleSet& particles, const Domain& domain,
+                       std::span<const std::int32_t> neighbours, std::size_t i, int phase, double support,
+                       VelocityScratch& s, Need need) {
+  gather_stencil(particles, domain, neighbours, i, phase, support, s.offsets, s.used);
   const bool grad = need != Need::laplacian, lap = need != Need::gradient;
   s.lap.resize(lap ? s.offsets.size() : 0);
   s.grad.resize(grad ? s.offsets.size() : 0);
@@ -120,26 +128,74 @@ bool tangential_stress_map(const ParticleSet& particles, const Domain& domain, s
 void velocity_laplacian(const ParticleSet& particles, const Domain& domain, const NeighbourList& neighbours,
                         double support, std::span<Vec2> lap_u) {
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  constexpr int L = detail::kWlsLanes;
+  constexpr std::int64_t kChunk = 64;
+  const std::int64_t chunks = (n + kChunk - 1) / kChunk;
   bool failed = false;
   std::int64_t failed_id = -1;
 #pragma omp parallel
   {
     VelocityScratch scratch;
-#pragma omp for schedule(dynamic, 64)
-    for (std::int64_t i = 0; i < n; ++i) {
-      lap_u[i].setZero();
-      if (particles.kind[i] != Kind::fluid) continue;
-      if (!laplacian_stencil(particles, domain, neighbours.of(i), i, support, scratch)) {
-#pragma omp critical
-        {
-          if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
-          failed = true;
+    // The first stencil of laplacian_stencil (the particle's own phase and the interface, or both
+    // phases at an interface particle) of up to L fluid particles at once, in the WLS lanes. A
+    // stencil they decline goes through laplacian_stencil and wls_quadratic, which give the lanes'
+    // bits wherever the lanes accept (detail::wls_quadratic_lanes).
+    std::array<std::vector<Vec2>, L> offsets;
+    std::array<std::vector<std::int32_t>, L> used;
+    std::vector<double> ox, oy, lap;
+    std::int64_t batch[L];
+#pragma omp for schedule(dynamic, 1)
+    for (std::int64_t chunk = 0; chunk < chunks; ++chunk) {
+      const std::int64_t end = std::min(n, (chunk + 1) * kChunk);
+      std::int64_t next = chunk * kChunk;
+      while (next < end) {
+        int lanes = 0;
+        for (; next < end && lanes < L; ++next) {
+          lap_u[next].setZero();
+          if (particles.kind[next] != Kind::fluid) continue;
+          const int phase = particles.is_interface(next) ? -1 : particles.phase[next];
+          gather_stencil(particles, domain, neighbours.of(next), next, phase, support, offsets[lanes],
+                         used[lanes]);
+          batch[lanes++] = next;
         }
-        continue;
-      }
-      const Vec2& ui = particles.velocity[i];
-      for (std::size_t k = 0; k < scratch.used.size(); ++k) {
-        lap_u[i] += scratch.lap[k] * (particles.velocity[scratch.used[k]] - ui);
+        if (lanes == 0) break;
+        std::size_t width = 0;
+        for (int l = 0; l < lanes; ++l) width = std::max(width, offsets[l].size());
+        ox.resize(width * L);
+        oy.resize(width * L);
+        lap.resize(width * L);
+        for (std::size_t j = 0; j < width; ++j) {
+          for (int l = 0; l < L; ++l) {
+            // Padding, and the lanes left empty, at twice the support: weight +0.
+            const bool node = l < lanes && j < offsets[l].size();
+            ox[j * L + l] = node ? offsets[l][j].x() : 2.0 * support;
+            oy[j * L + l] = node ? offsets[l][j].y() : 0.0;
+          }
+        }
+        bool ok[L];
+        detail::wls_quadratic_lanes(ox.data(), oy.data(), width, support, kWlsMaxCondition, nullptr, nullptr,
+                                    lap.data(), ok);
+        for (int l = 0; l < lanes; ++l) {
+          const std::int64_t i = batch[l];
+          const Vec2& ui = particles.velocity[i];
+          if (ok[l]) {
+            for (std::size_t k = 0; k < used[l].size(); ++k) {
+              lap_u[i] += lap[k * L + l] * (particles.velocity[used[l][k]] - ui);
+            }
+            continue;
+          }
+          if (!laplacian_stencil(particles, domain, neighbours.of(i), i, support, scratch)) {
+#pragma omp critical
+            {
+              if (!failed || particles.id[i] < failed_id) failed_id = particles.id[i];
+              failed = true;
+            }
+            continue;
+          }
+          for (std::size_t k = 0; k < scratch.used.size(); ++k) {
+            lap_u[i] += scratch.lap[k] * (particles.velocity[scratch.used[k]] - ui);
+          }
+        }
       }
     }
   }

@@ -1,9 +1,9 @@
 #include "mlpgr/wls.hpp"
 
 #include <algorithm>
-
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -158,5 +158,214 @@ bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad
   }
   return true;
 }
+
+namespace detail {
+
+namespace {
+
+/// Coefficient R of every node and lane into dest (which may be weight itself: each entry is read
+/// before it is written): the gradient's x (R = 0) and y (1) component, or the Laplacian (2). Row r
+/// of (w A^{-1}) q is summed as Eigen 3.4 sums w * (inv * q) (wls_quadratic): rows 0 to 3 in order,
+/// row 4 in halves.
+template <int R>
+inline void write_coefficients(const double* ox, const double* oy, std::size_t n, double inv_h,
+                               const double (&inv)[5][5][kWlsLanes], const double* weight, double* dest) {
+  constexpr int L = kWlsLanes;
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double w = weight[j * L + l];  // +0 or > 0
+      const double xi = ox[j * L + l] * inv_h, eta = oy[j * L + l] * inv_h;
+      const double q0 = xi, q1 = eta, q2 = 0.5 * xi * xi, q3 = xi * eta, q4 = 0.5 * eta * eta;
+      const auto t = [&](int r, int k, double qk) { return (w * inv[r][k][l]) * qk; };
+      double c;
+      if constexpr (R < 2) {
+        c = ((((t(R, 0, q0) + t(R, 1, q1)) + t(R, 2, q2)) + t(R, 3, q3)) + t(R, 4, q4)) * inv_h;
+      } else {
+        const double c2 = (((t(2, 0, q0) + t(2, 1, q1)) + t(2, 2, q2)) + t(2, 3, q3)) + t(2, 4, q4);
+        const double c4 = (t(4, 0, q0) + t(4, 1, q1)) + (t(4, 2, q2) + (t(4, 3, q3) + t(4, 4, q4)));
+        c = (c2 + c4) * inv_h * inv_h;
+      }
+      dest[j * L + l] = w == 0.0 ? w : c;
+    }
+  }
+}
+
+}  // namespace
+
+// Compiled for x86-64's baseline and for AVX2 and AVX-512F, as mls_quadratic_lanes (mls.cpp), with
+// the same flags (engine/CMakeLists.txt): every version gives the baseline's bytes.
+__attribute__((target_clones("default", "avx2", "avx512f"))) void wls_quadratic_lanes(
+    const double* ox, const double* oy, std::size_t n, double h, double max_condition, double* gx, double* gy,
+    double* lap, bool* ok) {
+  // Each step is the step of wls_quadratic -> invert_spd<5> of the same name, with the loop over
+  // lanes innermost and the same operations, in the same order, in every lane.
+  constexpr int L = kWlsLanes;
+  const double inv_h = 1.0 / h;
+  // Weights (quartic_weight without its branch, as in mls_quadratic_lanes), kept for the output
+  // loop in lap or gx, whichever is asked for.
+  double* weight = lap != nullptr ? lap : gx;
+  double used[L] = {};
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double x = ox[j * L + l], y = oy[j * L + l];
+      const double r2 = x * x + y * y;
+      const double q = std::sqrt(r2) * inv_h;
+      const double r = std::max(1.0 - q, 0.0);
+      const double spline = r * r * r * (1.0 + 3.0 * q);
+      const double w = r2 == 0.0 ? 0.0 : spline;
+      weight[j * L + l] = w;
+    }
+  }
+  for (std::size_t j = 0; j < n; ++j) {  // apart: in the loop above, it kept GCC from vectorising that
+#pragma omp simd
+    for (int l = 0; l < L; ++l) used[l] += static_cast<double>(weight[j * L + l] > 0.0);  // w >= 0
+  }
+  // The lower triangle of the normal matrix, a(r, c) += (w q_r) q_c, c <= r, neighbour by
+  // neighbour; wls_quadratic skips the weights 0, which here add +-0 and leave the sums as they are.
+  double lower[15][L] = {};
+  for (std::size_t j = 0; j < n; ++j) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double xi = ox[j * L + l] * inv_h, eta = oy[j * L + l] * inv_h;
+      const double q[5] = {xi, eta, 0.5 * xi * xi, xi * eta, 0.5 * eta * eta};
+      const double w = weight[j * L + l];
+      int k = 0;
+#pragma GCC unroll 5
+      for (int r = 0; r < 5; ++r) {
+        const double wq = w * q[r];
+#pragma GCC unroll 5
+        for (int c = 0; c <= r; ++c) lower[k++][l] += wq * q[c];
+      }
+    }
+  }
+  const auto a = [&](int r, int c) -> const double* {
+    return r >= c ? lower[r * (r + 1) / 2 + c] : lower[c * (c + 1) / 2 + r];
+  };
+
+  // invert_spd<5>. A lane that fails a test goes on with harmless values and is declined.
+  int good[L];
+  for (int l = 0; l < L; ++l) good[l] = used[l] >= 5.0 ? 1 : 0;
+  double diag[5][L];
+  for (int k = 0; k < 5; ++k) {
+    for (int l = 0; l < L; ++l) diag[k][l] = a(k, k)[l];
+  }
+  double s[5][L];
+  for (int k = 0; k < 5; ++k) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) {
+      const double dl = diag[k][l];
+      const bool fine = (dl > 0.0) & (dl <= std::numeric_limits<double>::max());  // > 0 and finite
+      s[k][l] = 1.0 / std::sqrt(fine ? dl : 1.0);
+    }
+  }
+  for (int k = 0; k < 5; ++k) {
+    for (int l = 0; l < L; ++l) {
+      good[l] &= (diag[k][l] > 0.0) & (diag[k][l] <= std::numeric_limits<double>::max()) ? 1 : 0;
+    }
+  }
+  double norm_b[L] = {};
+  for (int c = 0; c < 5; ++c) {
+    double col[L] = {};
+    for (int r = 0; r < 5; ++r) {
+      const double* arc = a(r, c);
+#pragma omp simd
+      for (int l = 0; l < L; ++l) col[l] += std::abs(arc[l]) * s[r][l] * s[c][l];
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) norm_b[l] = std::max(norm_b[l], col[l]);
+  }
+  double lo[5][5][L];  // lower triangle of the Cholesky factor
+  for (int c = 0; c < 5; ++c) {
+    double d[L];
+#pragma omp simd
+    for (int l = 0; l < L; ++l) d[l] = 1.0;
+    for (int k = 0; k < c; ++k) {
+#pragma omp simd
+      for (int l = 0; l < L; ++l) d[l] -= lo[c][k][l] * lo[c][k][l];
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
+    for (int l = 0; l < L; ++l) good[l] &= d[l] > 0.0 ? 1 : 0;
+    for (int r = c + 1; r < 5; ++r) {
+      const double* arc = a(r, c);
+      double v[L];
+#pragma omp simd
+      for (int l = 0; l < L; ++l) v[l] = arc[l] * s[r][l] * s[c][l];
+      for (int k = 0; k < c; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * lo[c][k][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) lo[r][c][l] = v[l] / lo[c][c][l];
+    }
+  }
+  double li[5][5][L];  // L^{-1}, lower triangle
+  for (int c = 0; c < 5; ++c) {
+#pragma omp simd
+    for (int l = 0; l < L; ++l) li[c][c][l] = 1.0 / lo[c][c][l];
+    for (int r = c + 1; r < 5; ++r) {
+      double v[L] = {};
+      for (int k = c; k < r; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * li[k][c][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) li[r][c][l] = v[l] / lo[r][r][l];
+    }
+  }
+  double bi[5][5][L];
+  for (int c = 0; c < 5; ++c) {
+    for (int r = c; r < 5; ++r) {
+      double v[L] = {};
+      for (int k = r; k < 5; ++k) {
+#pragma omp simd
+        for (int l = 0; l < L; ++l) v[l] += li[k][r][l] * li[k][c][l];
+      }
+#pragma omp simd
+      for (int l = 0; l < L; ++l) {
+        bi[r][c][l] = v[l];
+        bi[c][r][l] = v[l];
+      }
+    }
+  }
+  // The condition test: invert_spd sums the |B^{-1}| columns in Eigen's order, this in row order,
+  // so a lane within 1e-9 of the threshold is left to wls_quadratic.
+  double norm_bi[L] = {};
+  for (int c = 0; c < 5; ++c) {
+    double col[L] = {};
+    for (int r = 0; r < 5; ++r) {
+#pragma omp simd
+      for (int l = 0; l < L; ++l) col[l] += std::abs(bi[r][c][l]);
+    }
+#pragma omp simd
+    for (int l = 0; l < L; ++l) norm_bi[l] = std::max(norm_bi[l], col[l]);
+  }
+  const double threshold = max_condition * (1.0 - 1e-9);
+  for (int l = 0; l < L; ++l) good[l] &= norm_b[l] * norm_bi[l] <= threshold ? 1 : 0;
+  // The rows of A^{-1} = S B^{-1} S the outputs need: 0, 1 (gradient), 2, 4 (Laplacian).
+  const bool want_grad = gx != nullptr, want_lap = lap != nullptr;
+  double inv[5][5][L];
+  for (int r = 0; r < 5; ++r) {
+    if (r == 3 || (r < 2 && !want_grad) || (r >= 2 && !want_lap)) continue;
+    for (int c = 0; c < 5; ++c) {
+#pragma omp simd
+      for (int l = 0; l < L; ++l) inv[r][c][l] = s[r][l] * bi[r][c][l] * s[c][l];
+    }
+  }
+  // The coefficients as wls_quadratic sums them: rows 0 to 3 of (w A^{-1}) q in order, row 4 in
+  // halves.
+  // Each coefficient in a loop of its own (with two of them, or a row chosen at run time, a loop
+  // did not vectorise). The weights are in lap when it is asked for, else in gx: that one last.
+  if (want_grad) {
+    write_coefficients<1>(ox, oy, n, inv_h, inv, weight, gy);
+    write_coefficients<0>(ox, oy, n, inv_h, inv, weight, gx);
+  }
+  if (want_lap) write_coefficients<2>(ox, oy, n, inv_h, inv, weight, lap);
+  for (int l = 0; l < L; ++l) ok[l] = good[l] != 0;
+}
+
+}  // namespace detail
 
 }  // namespace mlpgr

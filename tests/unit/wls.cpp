@@ -205,6 +205,71 @@ TEST(WlsQuadratic, RowsAskedForAreTheWholeProductsBits) {
   EXPECT_GT(compared, 300);
 }
 
+// detail::wls_quadratic_lanes gives wls_quadratic's coefficients bit for bit in every lane it
+// accepts, and declines the stencils wls_quadratic declines: eight jittered stencils of different
+// lengths per call (full, one-sided, and some with fewer than five neighbours or all on one line),
+// padded to the longest, asking for the gradient, the Laplacian or both.
+TEST(WlsQuadraticLanes, SameBitsAsWlsQuadraticLaneByLane) {
+  constexpr int L = detail::kWlsLanes;
+  const auto nodes = lattice(kLattice, kDx, 0.15, 47);
+  const auto ids = interior(kLattice, 3);
+  std::mt19937_64 rng(5);
+  std::vector<std::size_t> index;
+  std::vector<std::vector<Vec2>> stencils(L);
+  int accepted = 0, declined = 0;
+  for (int call = 0; call < 120; ++call) {
+    std::size_t n = 0;
+    for (int l = 0; l < L; ++l) {
+      const std::size_t i = ids[rng() % ids.size()];
+      const int kind = static_cast<int>(rng() % 10);
+      stencil(nodes, kLattice, i, kSupport, kind < 4 ? Side::upper : Side::full, index, stencils[l]);
+      if (kind == 8) stencils[l].resize(std::min<std::size_t>(stencils[l].size(), 4));  // too few
+      if (kind == 9) {
+        for (Vec2& d : stencils[l]) d.y() = 0.0;  // all on one line: singular
+      }
+      n = std::max(n, stencils[l].size());
+    }
+    std::vector<double> ox(n * L), oy(n * L), gx(n * L), gy(n * L), lap(n * L);
+    for (std::size_t j = 0; j < n; ++j) {
+      for (int l = 0; l < L; ++l) {
+        const Vec2 d = j < stencils[l].size() ? stencils[l][j] : Vec2(2.0 * kSupport, 0.0);  // padding
+        ox[j * L + l] = d.x();
+        oy[j * L + l] = d.y();
+      }
+    }
+    const int mode = call % 3;  // 0: both, 1: gradient only, 2: Laplacian only
+    bool ok[L];
+    detail::wls_quadratic_lanes(ox.data(), oy.data(), n, kSupport, 1e12, mode != 2 ? gx.data() : nullptr,
+                                mode != 2 ? gy.data() : nullptr, mode != 1 ? lap.data() : nullptr, ok);
+    for (int l = 0; l < L; ++l) {
+      const std::size_t m = stencils[l].size();
+      std::vector<Vec2> g(m);
+      std::vector<double> lp(m);
+      const bool ref = wls_quadratic(stencils[l], kSupport, g, lp);
+      if (!ok[l]) {
+        EXPECT_FALSE(ref) << "call " << call << ", lane " << l
+                          << ": declined a stencil wls_quadratic accepts";
+        ++declined;
+        continue;
+      }
+      ASSERT_TRUE(ref) << "call " << call << ", lane " << l;
+      ++accepted;
+      for (std::size_t j = 0; j < m; ++j) {
+        if (mode != 2) {
+          EXPECT_EQ(gx[j * L + l], g[j].x()) << "call " << call << ", lane " << l << ", node " << j;
+          EXPECT_EQ(gy[j * L + l], g[j].y()) << "call " << call << ", lane " << l << ", node " << j;
+        }
+        if (mode != 1) {
+          EXPECT_EQ(lap[j * L + l], lp[j]) << "call " << call << ", lane " << l << ", node " << j;
+        }
+      }
+    }
+  }
+  std::printf("WLS lanes: %d stencils accepted, %d declined\n", accepted, declined);
+  EXPECT_GT(accepted, 600);
+  EXPECT_GT(declined, 100);
+}
+
 // Exact linear reproduction: M^{-1} sum_j w d d^T g / r^2 = g (method-notes §3.4). 1e-12 relative: rounding
 // of sums of ~20 O(1) terms with a well-conditioned 2x2 M.
 TEST(SfdiGradient, ExactForLinearFunctionsOnFullAndOneSidedStencils) {

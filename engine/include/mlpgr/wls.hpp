@@ -12,6 +12,7 @@
 /// the particle i itself is not in the list. Conditions are those of the Jacobi-scaled normal matrix
 /// (2x2: ratio of its eigenvalues; 5x5: its 1-norm condition, as for MLS in mls.hpp). Both throw InputError
 /// for a non-positive h or mis-sized spans, and allocate nothing.
+#include <cstddef>
 #include <span>
 
 #include "mlpgr/geometry.hpp"
@@ -31,11 +32,33 @@ inline constexpr double sfdi_distance_floor = 0.25;
 bool sfdi_gradient(std::span<const Vec2> offsets, double h, std::span<Vec2> coeff,
                    double max_condition = 1e12);
 
+/// wls_quadratic's default bound on the condition of its scaled normal matrix.
+inline constexpr double kWlsMaxCondition = 1e12;
+
 /// Quadratic WLS coefficients: grad f_i = sum_j g_j (f_j - f_i), lap f_i = sum_j l_j (f_j - f_i).
 /// grad or lap may be empty spans (not computed). Returns false (coefficients zeroed) when the
 /// 5x5 system is singular or its condition exceeds max_condition (fewer than 5 usable neighbours,
 /// or degenerate geometry, e.g. collinear). Unknowns are scaled by h (h g, h^2 H) so the system is O(1).
 bool wls_quadratic(std::span<const Vec2> offsets, double h, std::span<Vec2> grad, std::span<double> lap,
-                   double max_condition = 1e12);
+                   double max_condition = kWlsMaxCondition);
+
+namespace detail {
+
+/// Lanes of wls_quadratic_lanes: eight stencils at once, one AVX-512 vector of doubles.
+inline constexpr int kWlsLanes = 8;
+
+/// wls_quadratic for kWlsLanes stencils at once, each its own particle's. Entry j * kWlsLanes + l of
+/// ox, oy is offset j of stencil l; a stencil shorter than n is padded with offsets at 2 h or more
+/// (weight +0, no part in the fit). gx, gy (the gradient) and lap (the Laplacian) take the
+/// coefficients in the same layout; either pair or lap may be null (not computed). ok[l] says
+/// whether lane l holds what wls_quadratic(offsets of l, h, ..., max_condition) gives, bit for bit
+/// (the same operations in the same order, lane by lane: tests/unit/wls.cpp checks it). Where it
+/// does not (a singular or ill-conditioned stencil, or a condition too close to max_condition to
+/// decide it the way wls_quadratic does), the lane's output is unspecified and the caller calls
+/// wls_quadratic. Requires h positive and finite (not checked). No allocation.
+void wls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, double max_condition,
+                         double* gx, double* gy, double* lap, bool* ok);
+
+}  // namespace detail
 
 }  // namespace mlpgr
