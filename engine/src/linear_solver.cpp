@@ -572,22 +572,30 @@ class AmgPreconditioner {
     const double* inv_diag = l.inv_diag.data();
     double* x = l.x.data();
     double* old = l.old.data();
+    const auto* outer = l.a.outerIndexPtr();
+    const auto* inner = l.a.innerIndexPtr();
 #pragma omp parallel if (n > kParallelRows)
     {
+      if (blocks > 1) {  // one block reads only itself
 #pragma omp for schedule(static)
-      for (Eigen::Index i = 0; i < n; ++i) old[i] = x[i];
+        for (Eigen::Index i = 0; i < n; ++i) old[i] = x[i];
+      }
 #pragma omp for schedule(static)
       for (Eigen::Index blk = 0; blk < blocks; ++blk) {
         const Eigen::Index lo = n * blk / blocks, hi = n * (blk + 1) / blocks;
         // j is in the block when 0 <= j - lo < hi - lo: one unsigned comparison, and both loads
-        // are valid, so the select needs no branch.
+        // are valid, so the select needs no branch. A row whose columns (sorted) all lie in the
+        // block reads x alone: the same values, summed in the same order.
         const auto width = static_cast<std::uint64_t>(hi - lo);
         for (Eigen::Index s = 0; s < hi - lo; ++s) {
           const Eigen::Index i = forward ? lo + s : hi - 1 - s;
-          const double sum = row_sum(l.a, i, [&](Eigen::Index j) {  // sum_j a_ij x_j
-            const double xj = x[j], oj = old[j];
-            return static_cast<std::uint64_t>(j - lo) < width ? xj : oj;
-          });
+          const auto begin = outer[i], end = outer[i + 1];
+          const bool inside = begin == end || (inner[begin] >= lo && inner[end - 1] < hi);
+          const double sum = inside ? row_sum(l.a, i, [x](Eigen::Index j) { return x[j]; })
+                                    : row_sum(l.a, i, [&](Eigen::Index j) {  // sum_j a_ij x_j
+                                        const double xj = x[j], oj = old[j];
+                                        return static_cast<std::uint64_t>(j - lo) < width ? xj : oj;
+                                      });
           x[i] += inv_diag[i] * (b[i] - sum);
         }
       }
