@@ -348,25 +348,29 @@ bool narrow_neighbours(const NeighbourList& wide, double wide_radius, std::span<
     return within_radius(
         domain.delta(points[static_cast<std::size_t>(i)], points[static_cast<std::size_t>(j)]), radius);
   };
+  // One distance test per pair: each list is filtered into the place of its wide list (in
+  // parallel), then the lists are moved together in order.
   out.offsets.resize(static_cast<std::size_t>(n) + 1);
   out.offsets[0] = 0;
+  out.indices.resize(wide.indices.size());
   std::int64_t* const offsets = out.offsets.data();
-#pragma omp parallel for schedule(dynamic, 512)
-  for (std::int64_t i = 0; i < n; ++i) {
-    std::int64_t count = 0;
-    for (const std::int32_t j : wide.of(static_cast<std::size_t>(i))) count += in(i, j) ? 1 : 0;
-    offsets[i + 1] = count;
-  }
-  for (std::int64_t i = 0; i < n; ++i) offsets[i + 1] += offsets[i];
-  out.indices.resize(static_cast<std::size_t>(offsets[n]));
   std::int32_t* const indices = out.indices.data();
 #pragma omp parallel for schedule(dynamic, 512)
   for (std::int64_t i = 0; i < n; ++i) {
-    std::int32_t* last = indices + offsets[i];
+    std::int32_t* const first = indices + wide.offsets[static_cast<std::size_t>(i)];
+    std::int32_t* last = first;
     for (const std::int32_t j : wide.of(static_cast<std::size_t>(i))) {  // sorted, so is the result
       if (in(i, j)) *last++ = j;
     }
+    offsets[i + 1] = last - first;
   }
+  for (std::int64_t i = 0; i < n; ++i) {
+    const std::int64_t from = wide.offsets[static_cast<std::size_t>(i)];
+    // offsets[i] <= from: the move goes left (or nowhere), so a forward copy is safe.
+    std::copy(indices + from, indices + from + offsets[i + 1], indices + offsets[i]);
+    offsets[i + 1] += offsets[i];
+  }
+  out.indices.resize(static_cast<std::size_t>(offsets[n]));
   return true;
 }
 
