@@ -366,8 +366,8 @@ bool narrow_neighbours(const NeighbourList& wide, double wide_radius, std::span<
   }
   for (std::int64_t i = 0; i < n; ++i) {
     const std::int64_t from = wide.offsets[static_cast<std::size_t>(i)];
-    // offsets[i] <= from: the move goes left (or nowhere), so a forward copy is safe.
-    std::copy(indices + from, indices + from + offsets[i + 1], indices + offsets[i]);
+    // offsets[i] <= from: the move goes left, so a forward copy is safe (or nowhere: none).
+    if (offsets[i] < from) std::copy(indices + from, indices + from + offsets[i + 1], indices + offsets[i]);
     offsets[i + 1] += offsets[i];
   }
   out.indices.resize(static_cast<std::size_t>(offsets[n]));
