@@ -48,9 +48,9 @@ namespace detail {
 inline constexpr int kWlsLanes = 8;
 
 /// wls_quadratic for kWlsLanes stencils at once, each its own particle's. Entry j * kWlsLanes + l of
-/// ox, oy is offset j of stencil l; a stencil shorter than n is padded with offsets at 2 h or more
+/// ox, oy is offset j of stencil l; a stencil shorter than n is padded with offsets at h or more
 /// (weight +0, no part in the fit). gx, gy (the gradient) and lap (the Laplacian) take the
-/// coefficients in the same layout; either pair or lap may be null (not computed). ok[l] says
+/// coefficients in the same layout; the pair or lap may be null (not computed), not both. ok[l] says
 /// whether lane l holds what wls_quadratic(offsets of l, h, ..., max_condition) gives, bit for bit
 /// (the same operations in the same order, lane by lane: tests/unit/wls.cpp checks it). Where it
 /// does not (a singular or ill-conditioned stencil, or a condition too close to max_condition to
