@@ -7,6 +7,7 @@
 #include <string>
 
 #include "mlpgr/errors.hpp"
+#include "spd_lanes.hpp"
 
 namespace mlpgr {
 
@@ -274,110 +275,11 @@ void mls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, doub
   constexpr int ey[6] = {0, 0, 1, 0, 1, 2};
   const auto a = [&](int r, int c) -> const double* { return m[ex[r] + ex[c]][ey[r] + ey[c]]; };
 
-  // invert_spd<6>: Jacobi scaling, the 1-norm of B, Cholesky B = L L^T, L^{-1}, B^{-1} = L^{-T} L^{-1}.
-  // A lane that fails a test goes on with harmless values (1 under the square roots) and is declined.
+  // invert_spd<6>, lane by lane (spd_lanes.hpp); a lane that fails a test is declined.
   int good[L];
   for (int l = 0; l < L; ++l) good[l] = inside[l] > 0.0 && inside[l] >= options.min_quadratic ? 1 : 0;
-  // The diagonal copied out, then tested and scaled in loops of their own: read through a(k, k)
-  // inside the loop, with good updated in it, GCC left the square roots and divisions scalar, a
-  // sixth of this function's time (perf, bubble 1/80).
-  double diag[6][L];
-  for (int k = 0; k < 6; ++k) {
-    for (int l = 0; l < L; ++l) diag[k][l] = a(k, k)[l];
-  }
-  double s[6][L];
-  for (int k = 0; k < 6; ++k) {
-#pragma omp simd
-    for (int l = 0; l < L; ++l) {
-      const double dl = diag[k][l];
-      const bool fine = (dl > 0.0) & (dl <= std::numeric_limits<double>::max());  // > 0 and finite
-      s[k][l] = 1.0 / std::sqrt(fine ? dl : 1.0);
-    }
-  }
-  for (int k = 0; k < 6; ++k) {
-    for (int l = 0; l < L; ++l) {
-      good[l] &= (diag[k][l] > 0.0) & (diag[k][l] <= std::numeric_limits<double>::max()) ? 1 : 0;
-    }
-  }
-  double norm_b[L] = {};
-  for (int c = 0; c < 6; ++c) {
-    double col[L] = {};
-    for (int r = 0; r < 6; ++r) {
-      const double* arc = a(r, c);
-#pragma omp simd
-      for (int l = 0; l < L; ++l) col[l] += std::abs(arc[l]) * s[r][l] * s[c][l];
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) norm_b[l] = std::max(norm_b[l], col[l]);
-  }
-  double lo[6][6][L];  // lower triangle of the Cholesky factor
-  for (int c = 0; c < 6; ++c) {
-    double d[L];
-#pragma omp simd
-    for (int l = 0; l < L; ++l) d[l] = 1.0;
-    for (int k = 0; k < c; ++k) {
-#pragma omp simd
-      for (int l = 0; l < L; ++l) d[l] -= lo[c][k][l] * lo[c][k][l];
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
-    for (int l = 0; l < L; ++l) good[l] &= d[l] > 0.0 ? 1 : 0;  // apart, as above
-    for (int r = c + 1; r < 6; ++r) {
-      const double* arc = a(r, c);
-      double v[L];
-#pragma omp simd
-      for (int l = 0; l < L; ++l) v[l] = arc[l] * s[r][l] * s[c][l];
-      for (int k = 0; k < c; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * lo[c][k][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) lo[r][c][l] = v[l] / lo[c][c][l];
-    }
-  }
-  double li[6][6][L];  // L^{-1}, lower triangle
-  for (int c = 0; c < 6; ++c) {
-#pragma omp simd
-    for (int l = 0; l < L; ++l) li[c][c][l] = 1.0 / lo[c][c][l];
-    for (int r = c + 1; r < 6; ++r) {
-      double v[L] = {};
-      for (int k = c; k < r; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * li[k][c][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) li[r][c][l] = v[l] / lo[r][r][l];
-    }
-  }
-  double bi[6][6][L];
-  for (int c = 0; c < 6; ++c) {
-    for (int r = c; r < 6; ++r) {
-      double v[L] = {};
-      for (int k = r; k < 6; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] += li[k][r][l] * li[k][c][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) {
-        bi[r][c][l] = v[l];
-        bi[c][r][l] = v[l];
-      }
-    }
-  }
-  // The condition test. invert_spd sums the |B^{-1}| columns in Eigen's order, this in row order: the
-  // two can differ in the last bits, so a lane within 1e-9 of the threshold is left to mls_shape.
-  double norm_bi[L] = {};
-  for (int c = 0; c < 6; ++c) {
-    double col[L] = {};
-    for (int r = 0; r < 6; ++r) {
-#pragma omp simd
-      for (int l = 0; l < L; ++l) col[l] += std::abs(bi[r][c][l]);
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) norm_bi[l] = std::max(norm_bi[l], col[l]);
-  }
-  const double threshold = options.max_condition * (1.0 - 1e-9);
-  for (int l = 0; l < L; ++l) good[l] &= norm_b[l] * norm_bi[l] <= threshold ? 1 : 0;
+  double s[6][L], bi[6][6][L];
+  invert_spd_lanes<6, L>(a, options.max_condition, good, s, bi);
   double inv0[6][L];  // row 0 of A^{-1} = S B^{-1} S
   for (int c = 0; c < 6; ++c) {
 #pragma omp simd

@@ -9,6 +9,7 @@
 
 #include "mlpgr/errors.hpp"
 #include "mlpgr/mls.hpp"
+#include "spd_lanes.hpp"
 
 namespace mlpgr {
 
@@ -244,106 +245,11 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) void wls_quadratic_
     return r >= c ? lower[r * (r + 1) / 2 + c] : lower[c * (c + 1) / 2 + r];
   };
 
-  // invert_spd<5>. A lane that fails a test goes on with harmless values and is declined.
+  // invert_spd<5>, lane by lane (spd_lanes.hpp); a lane that fails a test is declined.
   int good[L];
   for (int l = 0; l < L; ++l) good[l] = used[l] >= 5.0 ? 1 : 0;
-  double diag[5][L];
-  for (int k = 0; k < 5; ++k) {
-    for (int l = 0; l < L; ++l) diag[k][l] = a(k, k)[l];
-  }
-  double s[5][L];
-  for (int k = 0; k < 5; ++k) {
-#pragma omp simd
-    for (int l = 0; l < L; ++l) {
-      const double dl = diag[k][l];
-      const bool fine = (dl > 0.0) & (dl <= std::numeric_limits<double>::max());  // > 0 and finite
-      s[k][l] = 1.0 / std::sqrt(fine ? dl : 1.0);
-    }
-  }
-  for (int k = 0; k < 5; ++k) {
-    for (int l = 0; l < L; ++l) {
-      good[l] &= (diag[k][l] > 0.0) & (diag[k][l] <= std::numeric_limits<double>::max()) ? 1 : 0;
-    }
-  }
-  double norm_b[L] = {};
-  for (int c = 0; c < 5; ++c) {
-    double col[L] = {};
-    for (int r = 0; r < 5; ++r) {
-      const double* arc = a(r, c);
-#pragma omp simd
-      for (int l = 0; l < L; ++l) col[l] += std::abs(arc[l]) * s[r][l] * s[c][l];
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) norm_b[l] = std::max(norm_b[l], col[l]);
-  }
-  double lo[5][5][L];  // lower triangle of the Cholesky factor
-  for (int c = 0; c < 5; ++c) {
-    double d[L];
-#pragma omp simd
-    for (int l = 0; l < L; ++l) d[l] = 1.0;
-    for (int k = 0; k < c; ++k) {
-#pragma omp simd
-      for (int l = 0; l < L; ++l) d[l] -= lo[c][k][l] * lo[c][k][l];
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) lo[c][c][l] = std::sqrt(d[l] > 0.0 ? d[l] : 1.0);
-    for (int l = 0; l < L; ++l) good[l] &= d[l] > 0.0 ? 1 : 0;
-    for (int r = c + 1; r < 5; ++r) {
-      const double* arc = a(r, c);
-      double v[L];
-#pragma omp simd
-      for (int l = 0; l < L; ++l) v[l] = arc[l] * s[r][l] * s[c][l];
-      for (int k = 0; k < c; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * lo[c][k][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) lo[r][c][l] = v[l] / lo[c][c][l];
-    }
-  }
-  double li[5][5][L];  // L^{-1}, lower triangle
-  for (int c = 0; c < 5; ++c) {
-#pragma omp simd
-    for (int l = 0; l < L; ++l) li[c][c][l] = 1.0 / lo[c][c][l];
-    for (int r = c + 1; r < 5; ++r) {
-      double v[L] = {};
-      for (int k = c; k < r; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] -= lo[r][k][l] * li[k][c][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) li[r][c][l] = v[l] / lo[r][r][l];
-    }
-  }
-  double bi[5][5][L];
-  for (int c = 0; c < 5; ++c) {
-    for (int r = c; r < 5; ++r) {
-      double v[L] = {};
-      for (int k = r; k < 5; ++k) {
-#pragma omp simd
-        for (int l = 0; l < L; ++l) v[l] += li[k][r][l] * li[k][c][l];
-      }
-#pragma omp simd
-      for (int l = 0; l < L; ++l) {
-        bi[r][c][l] = v[l];
-        bi[c][r][l] = v[l];
-      }
-    }
-  }
-  // The condition test: invert_spd sums the |B^{-1}| columns in Eigen's order, this in row order,
-  // so a lane within 1e-9 of the threshold is left to wls_quadratic.
-  double norm_bi[L] = {};
-  for (int c = 0; c < 5; ++c) {
-    double col[L] = {};
-    for (int r = 0; r < 5; ++r) {
-#pragma omp simd
-      for (int l = 0; l < L; ++l) col[l] += std::abs(bi[r][c][l]);
-    }
-#pragma omp simd
-    for (int l = 0; l < L; ++l) norm_bi[l] = std::max(norm_bi[l], col[l]);
-  }
-  const double threshold = max_condition * (1.0 - 1e-9);
-  for (int l = 0; l < L; ++l) good[l] &= norm_b[l] * norm_bi[l] <= threshold ? 1 : 0;
+  double s[5][L], bi[5][5][L];
+  invert_spd_lanes<5, L>(a, max_condition, good, s, bi);
   // The rows of A^{-1} = S B^{-1} S the outputs need: 0, 1 (gradient), 2, 4 (Laplacian).
   const bool want_grad = gx != nullptr, want_lap = lap != nullptr;
   double inv[5][5][L];
