@@ -30,38 +30,23 @@ void shift_particles(ParticleSet& particles, const Domain& domain, const Neighbo
     // lanes accept (detail::wls_quadratic_lanes).
     std::array<std::vector<Vec2>, L> offsets;
     std::array<std::vector<std::int32_t>, L> used;
-    std::vector<double> ox, oy, gx, gy;
+    detail::WlsLanes wls;
     std::vector<Vec2> grad;
     std::int64_t batch[L];
     int lanes = 0;
     // u_i + dr . grad u_i for the particles in the batch, with grad u from differences u_j - u_i.
     const auto correct_velocities = [&]() {
-      std::size_t width = 0;
-      for (int l = 0; l < lanes; ++l) width = std::max(width, offsets[l].size());
-      ox.resize(width * L);
-      oy.resize(width * L);
-      gx.resize(width * L);
-      gy.resize(width * L);
-      for (std::size_t j = 0; j < width; ++j) {
-        for (int l = 0; l < L; ++l) {
-          const bool node = l < lanes && j < offsets[l].size();  // padding at twice the support: weight +0
-          ox[j * L + l] = node ? offsets[l][j].x() : 2.0 * support;
-          oy[j * L + l] = node ? offsets[l][j].y() : 0.0;
-        }
-      }
-      bool ok[L];
-      detail::wls_quadratic_lanes(ox.data(), oy.data(), width, support, kWlsMaxCondition, gx.data(),
-                                  gy.data(), nullptr, ok);
+      wls.fit(offsets, lanes, support, true, false);
       for (int l = 0; l < lanes; ++l) {
         const std::int64_t i = batch[l];
         const Vec2& dr = shift[i];
-        if (!ok[l]) {
+        if (!wls.ok[l]) {
           grad.resize(offsets[l].size());
           if (!wls_quadratic(offsets[l], support, grad, {})) continue;
         }
         Vec2 du = Vec2::Zero();
         for (std::size_t k = 0; k < used[l].size(); ++k) {
-          const Vec2 g = ok[l] ? Vec2(gx[k * L + l], gy[k * L + l]) : grad[k];
+          const Vec2 g = wls.ok[l] ? wls.grad(k, l) : grad[k];
           du += g.dot(dr) * (particles.velocity[used[l][k]] - particles.velocity[i]);
         }
         velocity[i] = particles.velocity[i] + du;

@@ -142,7 +142,7 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
     // bits wherever the lanes accept (detail::wls_quadratic_lanes).
     std::array<std::vector<Vec2>, L> offsets;
     std::array<std::vector<std::int32_t>, L> used;
-    std::vector<double> ox, oy, lap;
+    detail::WlsLanes wls;
     std::int64_t batch[L];
 #pragma omp for schedule(dynamic, 1)
     for (std::int64_t chunk = 0; chunk < chunks; ++chunk) {
@@ -159,28 +159,13 @@ void velocity_laplacian(const ParticleSet& particles, const Domain& domain, cons
           batch[lanes++] = next;
         }
         if (lanes == 0) break;
-        std::size_t width = 0;
-        for (int l = 0; l < lanes; ++l) width = std::max(width, offsets[l].size());
-        ox.resize(width * L);
-        oy.resize(width * L);
-        lap.resize(width * L);
-        for (std::size_t j = 0; j < width; ++j) {
-          for (int l = 0; l < L; ++l) {
-            // Padding, and the lanes left empty, at twice the support: weight +0.
-            const bool node = l < lanes && j < offsets[l].size();
-            ox[j * L + l] = node ? offsets[l][j].x() : 2.0 * support;
-            oy[j * L + l] = node ? offsets[l][j].y() : 0.0;
-          }
-        }
-        bool ok[L];
-        detail::wls_quadratic_lanes(ox.data(), oy.data(), width, support, kWlsMaxCondition, nullptr, nullptr,
-                                    lap.data(), ok);
+        wls.fit(offsets, lanes, support, false, true);
         for (int l = 0; l < lanes; ++l) {
           const std::int64_t i = batch[l];
           const Vec2& ui = particles.velocity[i];
-          if (ok[l]) {
+          if (wls.ok[l]) {
             for (std::size_t k = 0; k < used[l].size(); ++k) {
-              lap_u[i] += lap[k * L + l] * (particles.velocity[used[l][k]] - ui);
+              lap_u[i] += wls.laplacian(k, l) * (particles.velocity[used[l][k]] - ui);
             }
             continue;
           }

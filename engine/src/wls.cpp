@@ -272,6 +272,28 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) void wls_quadratic_
   for (int l = 0; l < L; ++l) ok[l] = good[l] != 0;
 }
 
+void WlsLanes::fit(const std::array<std::vector<Vec2>, kWlsLanes>& stencils, int lanes, double h,
+                   bool gradient, bool laplacian) {
+  constexpr int L = kWlsLanes;
+  std::size_t width = 0;
+  for (int l = 0; l < lanes; ++l) width = std::max(width, stencils[l].size());
+  ox.resize(width * L);
+  oy.resize(width * L);
+  gx.resize(gradient ? width * L : 0);
+  gy.resize(gradient ? width * L : 0);
+  lap.resize(laplacian ? width * L : 0);
+  for (std::size_t j = 0; j < width; ++j) {
+    for (int l = 0; l < L; ++l) {
+      // Padding, and the lanes left empty, at twice the support: weight +0.
+      const bool node = l < lanes && j < stencils[l].size();
+      ox[j * L + l] = node ? stencils[l][j].x() : 2.0 * h;
+      oy[j * L + l] = node ? stencils[l][j].y() : 0.0;
+    }
+  }
+  wls_quadratic_lanes(ox.data(), oy.data(), width, h, kWlsMaxCondition, gradient ? gx.data() : nullptr,
+                      gradient ? gy.data() : nullptr, laplacian ? lap.data() : nullptr, ok);
+}
+
 }  // namespace detail
 
 }  // namespace mlpgr

@@ -12,8 +12,10 @@
 /// the particle i itself is not in the list. Conditions are those of the Jacobi-scaled normal matrix
 /// (2x2: ratio of its eigenvalues; 5x5: its 1-norm condition, as for MLS in mls.hpp). Both throw InputError
 /// for a non-positive h or mis-sized spans, and allocate nothing.
+#include <array>
 #include <cstddef>
 #include <span>
+#include <vector>
 
 #include "mlpgr/geometry.hpp"
 
@@ -58,6 +60,24 @@ inline constexpr int kWlsLanes = 8;
 /// wls_quadratic. Requires h positive and finite (not checked). No allocation.
 void wls_quadratic_lanes(const double* ox, const double* oy, std::size_t n, double h, double max_condition,
                          double* gx, double* gy, double* lap, bool* ok);
+
+/// wls_quadratic_lanes over up to kWlsLanes stencils given as offset lists, with its buffers
+/// (kept from call to call, so a caller that reuses one allocates only as its stencils grow).
+struct WlsLanes {
+  std::vector<double> ox, oy, gx, gy, lap;
+  bool ok[kWlsLanes] = {};
+
+  /// Fits stencils[0, lanes) (the other lanes empty), padded with offsets at 2 h, for the
+  /// gradient and/or the Laplacian (at least one) with wls_quadratic's default bound. Afterwards
+  /// ok[l] and, where it holds, the coefficients of node k of stencil l are grad(k, l) and
+  /// laplacian(k, l).
+  void fit(const std::array<std::vector<Vec2>, kWlsLanes>& stencils, int lanes, double h, bool gradient,
+           bool laplacian);
+  [[nodiscard]] Vec2 grad(std::size_t k, int l) const {
+    return {gx[k * kWlsLanes + l], gy[k * kWlsLanes + l]};
+  }
+  [[nodiscard]] double laplacian(std::size_t k, int l) const { return lap[k * kWlsLanes + l]; }
+};
 
 }  // namespace detail
 
