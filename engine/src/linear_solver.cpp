@@ -713,9 +713,11 @@ double orthogonalise(const std::vector<Eigen::VectorXd>& v, int k, Eigen::Vector
   return std::sqrt(squared);
 }
 
-/// Restarted GMRES(m) with right preconditioning (Saad & Schultz 1986; Saad, "Iterative methods for
-/// sparse linear systems", Alg. 9.5): its residual estimate is the true residual ||b - A x|| up to
-/// round-off, so the stopping test is on the unpreconditioned system. Modified Gram-Schmidt
+/// Restarted flexible GMRES(m) (Saad, "Iterative methods for sparse linear systems", Alg. 9.6: right
+/// preconditioning that keeps z_k = M^{-1} v_k): its residual estimate is the true residual
+/// ||b - A x|| up to round-off, so the stopping test is on the unpreconditioned system. Keeping the
+/// z_k makes the update x += Z_k y, where Alg. 9.5 applies M^{-1} once more to V_k y: one V-cycle of
+/// the about nine per solve of the bubble at dx = 1/80, for k more vectors. Modified Gram-Schmidt
 /// (orthogonalise above), Givens rotations. Every vector operation is a
 /// row-parallel loop or a fixed-block reduction, so the bytes do not depend on the thread count.
 /// Returns the iterations used; x holds the initial guess on entry.
@@ -727,14 +729,19 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
   // The basis vectors are allocated as they are needed (73 of the 101 at N = 1e5), each from the
   // heap: one (n x 101) matrix was 80 MB at 1e5, above glibc's mmap threshold, so every solve
   // mapped it afresh and took 14 000 page faults writing into it.
-  std::vector<Eigen::VectorXd> v;
+  std::vector<Eigen::VectorXd> v, zs;
   v.reserve(static_cast<std::size_t>(restart) + 1);
+  zs.reserve(static_cast<std::size_t>(restart));
   const auto column = [&](int k) -> double* {
     while (static_cast<int>(v.size()) <= k) v.emplace_back(n);
     return v[static_cast<std::size_t>(k)].data();
   };
+  const auto preconditioned = [&](int k) -> Eigen::VectorXd& {
+    while (static_cast<int>(zs.size()) <= k) zs.emplace_back(n);
+    return zs[static_cast<std::size_t>(k)];
+  };
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(restart + 1, restart);
-  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1), z(n), u(n);
+  Eigen::VectorXd cs(restart), sn(restart), g(restart + 1);
   // w is the residual of x at the start of each cycle and at the end (res.r, which the caller
   // may have computed for this x already), the new Krylov vector in between.
   Eigen::VectorXd& w = res.r;
@@ -762,6 +769,7 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
     g[0] = beta;
     int k = 0;
     for (; k < restart && total < max_iterations; ++k, ++total) {
+      Eigen::VectorXd& z = preconditioned(k);
       apply(m, column(k), z);
       multiply(a, z, w);
       h(k + 1, k) = orthogonalise(v, k, w, h.col(k).data(), partial);
@@ -789,17 +797,14 @@ int gmres(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x, c
         break;
       }
     }
-    // x += M^{-1} V_k y with H_k y = g_k (upper triangular); V_k y row by row, columns in order.
+    // x += Z_k y with H_k y = g_k (upper triangular); Z_k y row by row, columns in order.
     const Eigen::VectorXd y = h.topLeftCorner(k, k).triangularView<Eigen::Upper>().solve(g.head(k));
 #pragma omp parallel for schedule(static) if (n > kParallelRows)
     for (Eigen::Index i = 0; i < n; ++i) {
       double s = 0.0;
-      for (int j = 0; j < k; ++j) s += v[static_cast<std::size_t>(j)][i] * y[j];
-      u[i] = s;
+      for (int j = 0; j < k; ++j) s += zs[static_cast<std::size_t>(j)][i] * y[j];
+      x[i] += s;
     }
-    apply(m, u.data(), z);
-#pragma omp parallel for schedule(static) if (n > kParallelRows)
-    for (Eigen::Index i = 0; i < n; ++i) x[i] += z[i];
   }
   if (!first) residual(a, b, x, w);  // (first: no iteration was allowed, w is x's residual)
   res.valid = true;

@@ -4,7 +4,8 @@
 /// (divided by their largest coefficient) before either solver runs.
 ///
 /// The default solver (`LinearSolverKind::gmres_amg`, the manifest's "gmres-amg") is restarted
-/// GMRES(100), right-preconditioned by a smoothed-aggregation algebraic multigrid V-cycle: chosen
+/// flexible GMRES(100) (right preconditioning that keeps M^{-1} v_k), preconditioned by a
+/// smoothed-aggregation algebraic multigrid V-cycle: chosen
 /// by measurement (docs/performance.md). On the vortex box of bench/step.cpp it needed 32 and
 /// 58 iterations at 1e4 and 1e5 particles (33 and 37 with the strength criterion of 2026-12-18,
 /// linear_solver.cpp) and was 4 (1e4) to 10 (1e5) times faster than UMFPACK,
