@@ -37,10 +37,12 @@ constexpr double kMaxTangentialGain = 6.0;
 /// weighted_wall_row in Simulation::step).
 constexpr double kMinWallDominance = 0.2;
 
-/// The skin of the cached neighbour lists (Simulation::step_neighbours), in dx: at the bubble's
-/// capillary step the particles move about 0.05 dx per step, so one search serves a remeshing
-/// interval of 5 steps, at (3.5 / 3)^2 = 1.36 times the candidates of a search within r_s + R_I.
-constexpr double kNeighbourSkin = 0.5;
+/// The skin of the cached neighbour lists (Simulation::step_neighbours), in dx: a search serves
+/// while no particle has moved by half of it, at (3.75 / 3)^2 = 1.56 times the candidates of a
+/// search within r_s + R_I. The bubble at dx = 1/80 from t = 3 for 30 steps (6 remeshing intervals,
+/// each starting with a search): 13 searches with 0.75, 18 with 0.5, and 0.5 % fewer instructions
+/// per step (callgrind; the lists are the same, so are the bytes).
+constexpr double kNeighbourSkin = 0.75;
 
 double wall_clock() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
