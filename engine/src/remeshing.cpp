@@ -12,23 +12,73 @@
 #include "mlpgr/errors.hpp"
 #include "mlpgr/mls.hpp"
 #include "mlpgr/neighbours.hpp"
+#include "mlpgr/pressure_equation.hpp"
 
 namespace mlpgr {
 
 namespace {
 
-// Quadratic MLS shape functions phi at x over the donors (points donor_x, sorted into `cells`)
-// within `support`; found holds their indices. False when no donor lies within the support.
-bool donor_shape(const CellList& cells, const std::vector<Vec2>& donor_x, const Domain& domain, const Vec2& x,
-                 double support, std::vector<std::int32_t>& found, std::vector<Vec2>& offsets,
-                 std::vector<double>& phi) {
-  found.clear();
-  cells.query(x, support, -1, found);
-  offsets.resize(found.size());
-  for (std::size_t q = 0; q < found.size(); ++q) offsets[q] = domain.delta(x, donor_x[found[q]]);
-  phi.resize(found.size());
-  return mls_shape(offsets, support, MlsOptions{}, phi).basis != MlsBasis::none;
-}
+/// Quadratic MLS shape functions (mls_shape, falling back as it does) at many points over the donors
+/// (points donor_x, sorted into `cells`) within `support`, detail::kMlsLanes points at a time: add()
+/// queues a point with its donors (CellList::query, in its order) and, when the lanes are full,
+/// fits them together with mls_centres (lanes of detail::mls_quadratic_lanes, mls_shape for a lane
+/// they decline), which gives each point mls_shape's bits over its donors' offsets. For each point
+/// fitted, done(tag, found, phi) is called with the donors' indices and their shape functions;
+/// add() and flush() return false when a point had no basis (no donor within the support). Point by
+/// point, the fits took 64 % of a remeshing's interpolation (callgrind, bubble at dx = 1/80).
+class DonorFits {
+ public:
+  DonorFits(const CellList& cells, std::span<const Vec2> donor_x, const Domain& domain, double support)
+      : cells_(cells), donor_x_(donor_x), domain_(domain), support_(support) {}
+
+  template <class Done>
+  bool add(const Vec2& x, std::int64_t tag, const Done& done) {
+    x_[count_] = x;
+    tag_[count_] = tag;
+    found_[count_].clear();
+    cells_.query(x, support_, -1, found_[count_]);
+    return ++count_ < kLanes || flush(done);
+  }
+
+  template <class Done>
+  bool flush(const Done& done) {
+    if (count_ == 0) return true;
+    const std::int32_t* nodes[kLanes];
+    std::size_t sizes[kLanes];
+    double* phi[kLanes];
+    MlsBasis basis[kLanes];
+    for (int l = 0; l < count_; ++l) {
+      phi_[l].resize(found_[l].size());
+      nodes[l] = found_[l].data();
+      sizes[l] = found_[l].size();
+      phi[l] = phi_[l].data();
+    }
+    mls_centres(count_, x_, nodes, sizes, donor_x_, domain_, support_, MlsOptions{}, scratch_, phi, basis);
+    bool ok = true;
+    for (int l = 0; l < count_; ++l) {
+      if (basis[l] == MlsBasis::none) {
+        ok = false;
+      } else {
+        done(tag_[l], found_[l], phi_[l]);
+      }
+    }
+    count_ = 0;
+    return ok;
+  }
+
+ private:
+  static constexpr int kLanes = detail::kMlsLanes;
+  const CellList& cells_;
+  std::span<const Vec2> donor_x_;
+  const Domain& domain_;
+  double support_;
+  MlpgrScratch scratch_;
+  int count_ = 0;
+  Vec2 x_[kLanes];
+  std::int64_t tag_[kLanes] = {};
+  std::vector<std::int32_t> found_[kLanes];
+  std::vector<double> phi_[kLanes];
+};
 
 }  // namespace
 
@@ -67,17 +117,9 @@ void remesh(State& state, const CaseSpec& spec) {
   bool failed = false;
 #pragma omp parallel
   {
-    std::vector<std::int32_t> found;
-    std::vector<Vec2> offsets;
-    std::vector<double> phi;
-#pragma omp for schedule(static)
-    for (std::int64_t k = 0; k < m; ++k) {
-      const Vec2& x = lattice[k];
-      if (!donor_shape(cells, donor_position, spec.domain, x, support, found, offsets, phi)) {
-#pragma omp atomic write
-        failed = true;
-        continue;
-      }
+    DonorFits fits(cells, donor_position, spec.domain, support);
+    const auto done = [&](std::int64_t k, const std::vector<std::int32_t>& found,
+                          const std::vector<double>& phi) {
       Vec2 u = Vec2::Zero(), a = Vec2::Zero(), pa = Vec2::Zero();
       double p = 0.0, pn = 0.0;
       for (std::size_t q = 0; q < found.size(); ++q) {
@@ -89,12 +131,20 @@ void remesh(State& state, const CaseSpec& spec) {
         pn += phi[q] * state.nodal_pressure[j];
       }
       const std::int64_t slot = fluid[k];
-      next.particles.position[slot] = x;
+      next.particles.position[slot] = lattice[k];
       next.particles.velocity[slot] = u;
       next.particles.pressure[slot] = p;
       next.acceleration[slot] = a;
       if (keep_pa) next.pressure_acceleration[slot] = pa;
       next.nodal_pressure[slot] = pn;
+    };
+    bool ok = true;
+#pragma omp for schedule(static)
+    for (std::int64_t k = 0; k < m; ++k) ok = fits.add(lattice[k], k, done) && ok;
+    ok = fits.flush(done) && ok;
+    if (!ok) {
+#pragma omp atomic write
+      failed = true;
     }
   }
   if (failed) throw NumericalError("remeshing: a lattice point has no particle within the MLS support");
@@ -681,22 +731,27 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   std::vector<Vec2> pacc(keep_pa ? nf : 0);
   std::vector<double> p(nf), pn(nf), po(nf, 0.0), pno(nf, 0.0);
   bool failed = false;
+  // The points of each phase in lanes (DonorFits): tag 2 k is new particle k in its own phase a,
+  // tag 2 k + 1 an interface-layer particle k in the other phase b, whose pressures it carries too.
 #pragma omp parallel
   {
-    std::vector<std::int32_t> found;
-    std::vector<Vec2> offsets;
-    std::vector<double> phi;
-    const auto shape = [&](const Vec2& x, int a) {
-      return donor_shape(cells[a], donor_x[a], domain, x, support, found, offsets, phi);
-    };
+    DonorFits fits[2] = {DonorFits(cells[0], donor_x[0], domain, support),
+                         DonorFits(cells[1], donor_x[1], domain, support)};
     const auto own = [&](std::int64_t j, int a) { return old.phase[j] == a; };
-#pragma omp for schedule(static)
-    for (std::int64_t k = 0; k < nf; ++k) {
-      const int a = new_phase[k];
-      if (!shape(new_x[k], a)) {
-#pragma omp atomic write
-        failed = true;
-        continue;
+    const auto done = [&](std::int64_t tag, const std::vector<std::int32_t>& found,
+                          const std::vector<double>& phi) {
+      const std::int64_t k = tag / 2;
+      const int a = (tag & 1) == 0 ? new_phase[k] : 1 - new_phase[k];
+      if ((tag & 1) != 0) {
+        double pok = 0.0, pnok = 0.0;
+        for (std::size_t q = 0; q < found.size(); ++q) {
+          const std::int64_t j = donor[a][found[q]];
+          pok += phi[q] * (own(j, a) ? old.pressure[j] : old.pressure_other[j]);
+          pnok += phi[q] * (own(j, a) ? state.nodal_pressure[j] : state.nodal_pressure_other[j]);
+        }
+        po[k] = pok;
+        pno[k] = pnok;
+        return;
       }
       Vec2 uk = Vec2::Zero(), ak = Vec2::Zero(), pak = Vec2::Zero();
       double pk = 0.0, pnk = 0.0;
@@ -713,21 +768,18 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       if (keep_pa) pacc[k] = pak;
       p[k] = pk;
       pn[k] = pnk;
-      if (new_layer[k] == 0) continue;
-      const int b = 1 - a;
-      if (!shape(new_x[k], b)) {
+    };
+    bool ok = true;
+#pragma omp for schedule(static)
+    for (std::int64_t k = 0; k < nf; ++k) {
+      const int a = new_phase[k];
+      ok = fits[a].add(new_x[k], 2 * k, done) && ok;
+      if (new_layer[k] != 0) ok = fits[1 - a].add(new_x[k], 2 * k + 1, done) && ok;
+    }
+    for (DonorFits& f : fits) ok = f.flush(done) && ok;
+    if (!ok) {
 #pragma omp atomic write
-        failed = true;
-        continue;
-      }
-      double pok = 0.0, pnok = 0.0;
-      for (std::size_t q = 0; q < found.size(); ++q) {
-        const std::int64_t j = donor[b][found[q]];
-        pok += phi[q] * (own(j, b) ? old.pressure[j] : old.pressure_other[j]);
-        pnok += phi[q] * (own(j, b) ? state.nodal_pressure[j] : state.nodal_pressure_other[j]);
-      }
-      po[k] = pok;
-      pno[k] = pnok;
+      failed = true;
     }
   }
   if (failed) return skip("a new particle has no particle of its phase within the MLS support");
