@@ -317,7 +317,102 @@ struct Curve {
   std::vector<int> end_wall;  // open: the walls at the front and the back
   Vec2 lo, hi;                // bounding box of `fine`
   int inside_phase = 0;       // the phase enclosed by `polygon`
+  // The fine points binned in square cells of side `cell` from grid_lo (grid_nx x grid_ny cells,
+  // points of cell c at cell_points[cell_start[c] .. cell_start[c + 1])), for nearest_squared.
+  Vec2 grid_lo;
+  double cell = 0.0;
+  long grid_nx = 0, grid_ny = 0;
+  std::vector<std::int32_t> cell_start, cell_points;
+  // The polygon's edges (edge i from polygon[i] to polygon[i - 1], cyclically) in horizontal strips of
+  // height `strip` from poly_lo.y(), each edge in every strip its closed range of y meets, for
+  // inside_curve.
+  double strip = 0.0;
+  long strips = 0;
+  std::vector<std::int32_t> strip_start, strip_edges;
 };
+
+// Counting sort of the items 0 .. count - 1 into `bins` bins, bin_of(item, add) calling add(bin)
+// for each bin of the item: start (bins + 1 entries) and items, items in increasing order per bin.
+template <class BinOf>
+void bin_items(std::size_t count, long bins, const BinOf& bin_of, std::vector<std::int32_t>& start,
+               std::vector<std::int32_t>& items) {
+  start.assign(static_cast<std::size_t>(bins) + 1, 0);
+  for (std::size_t k = 0; k < count; ++k)
+    bin_of(k, [&](long b) { ++start[static_cast<std::size_t>(b) + 1]; });
+  for (long b = 0; b < bins; ++b)
+    start[static_cast<std::size_t>(b) + 1] += start[static_cast<std::size_t>(b)];
+  items.resize(static_cast<std::size_t>(start.back()));
+  std::vector<std::int32_t> at(start.begin(), start.end() - 1);
+  for (std::size_t k = 0; k < count; ++k) {
+    bin_of(k, [&](long b) {
+      items[static_cast<std::size_t>(at[static_cast<std::size_t>(b)]++)] = static_cast<std::int32_t>(k);
+    });
+  }
+}
+
+// The bin of coordinate v in bins of width w from v0, clamped to [0, n): monotone in v.
+long bin_of_coordinate(double v, double v0, double w, long n) {
+  return std::clamp(static_cast<long>(std::floor((v - v0) / w)), 0L, n - 1);
+}
+
+// The indexes of a curve (Curve::cell_start and on), after its bounding boxes: the grid covers the
+// box of `fine` widened by `margin` on every side (where classify asks for the nearest point).
+void index_curve(Curve& cv, double margin, double cell) {
+  cv.cell = cell;
+  cv.grid_lo = cv.lo - Vec2::Constant(margin);
+  const Vec2 extent = cv.hi - cv.lo + Vec2::Constant(2.0 * margin);
+  cv.grid_nx = std::max(1L, static_cast<long>(std::ceil(extent.x() / cell)));
+  cv.grid_ny = std::max(1L, static_cast<long>(std::ceil(extent.y() / cell)));
+  bin_items(
+      cv.fine.size(), cv.grid_nx * cv.grid_ny,
+      [&](std::size_t k, const auto& add) {
+        const Vec2& f = cv.fine[k];
+        add(bin_of_coordinate(f.y(), cv.grid_lo.y(), cell, cv.grid_ny) * cv.grid_nx +
+            bin_of_coordinate(f.x(), cv.grid_lo.x(), cell, cv.grid_nx));
+      },
+      cv.cell_start, cv.cell_points);
+  const std::size_t m = cv.polygon.size();
+  cv.strips = std::clamp(static_cast<long>(m / 2), 1L, 4096L);
+  cv.strip = std::max(cv.poly_hi.y() - cv.poly_lo.y(), 1e-300) / static_cast<double>(cv.strips);
+  bin_items(
+      m, cv.strips,
+      [&](std::size_t i, const auto& add) {
+        const double ya = cv.polygon[i].y(), yb = cv.polygon[i == 0 ? m - 1 : i - 1].y();
+        const long from = bin_of_coordinate(std::min(ya, yb), cv.poly_lo.y(), cv.strip, cv.strips);
+        const long to = bin_of_coordinate(std::max(ya, yb), cv.poly_lo.y(), cv.strip, cv.strips);
+        for (long b = from; b <= to; ++b) add(b);
+      },
+      cv.strip_start, cv.strip_edges);
+}
+
+// min over the fine points f of (f - x).squaredNorm(), for x in the grid's box: exactly the minimum
+// of the loop over all of them (the same values; a minimum does not depend on the order), from the
+// cells in square rings around x's cell, outwards until every point not yet seen is farther than
+// the nearest one seen (a point r or more rings out is at least (r - 1) cells away).
+double nearest_squared(const Curve& cv, const Vec2& x) {
+  const long ci = bin_of_coordinate(x.x(), cv.grid_lo.x(), cv.cell, cv.grid_nx);
+  const long cj = bin_of_coordinate(x.y(), cv.grid_lo.y(), cv.cell, cv.grid_ny);
+  double best = std::numeric_limits<double>::infinity();
+  const long rings = std::max(cv.grid_nx, cv.grid_ny);
+  for (long r = 0; r <= rings; ++r) {
+    for (long j = std::max(cj - r, 0L); j <= std::min(cj + r, cv.grid_ny - 1); ++j) {
+      const bool edge_row = j == cj - r || j == cj + r;
+      for (long i = ci - r; i <= ci + r; i += edge_row || r == 0 ? 1 : 2 * r) {
+        if (i < 0 || i >= cv.grid_nx) continue;
+        const std::size_t c = static_cast<std::size_t>(j * cv.grid_nx + i);
+        for (std::int32_t k = cv.cell_start[c]; k < cv.cell_start[c + 1]; ++k) {
+          best = std::min(best,
+                          (cv.fine[static_cast<std::size_t>(cv.cell_points[static_cast<std::size_t>(k)])] - x)
+                              .squaredNorm());
+        }
+      }
+    }
+    // Rings beyond r: at least r cells from x's cell, so r cells from x (less a margin for rounding).
+    const double reach = (static_cast<double>(r) - 1e-3) * cv.cell;
+    if (r > 0 && best < reach * reach) break;
+  }
+  return best;
+}
 
 // Bounding box [lo, hi] of a non-empty set of points.
 void bounding_box(const std::vector<Vec2>& pts, Vec2& lo, Vec2& hi) {
@@ -328,19 +423,23 @@ void bounding_box(const std::vector<Vec2>& pts, Vec2& lo, Vec2& hi) {
   }
 }
 
-// Crossing-number test. Outside the polygon's range of y no edge can toggle (its ends are both above
-// or both below x), and to the right of its range of x no crossing lies right of x (a margin of 1e-9
-// covers the rounding of the crossing): there the answer is false without the loop, exactly as the
-// loop gives it. poly_lo, poly_hi: the polygon's bounding box.
-bool inside_polygon(const std::vector<Vec2>& poly, const Vec2& poly_lo, const Vec2& poly_hi, const Vec2& x) {
-  if (!(x.y() >= poly_lo.y() && x.y() < poly_hi.y())) return false;
-  if (x.x() > poly_hi.x() + 1e-9 * (1.0 + std::abs(poly_hi.x()))) return false;
+// Crossing-number test of x against cv.polygon. Outside the polygon's range of y no edge can toggle
+// (its ends are both above or both below x), and to the right of its range of x no crossing lies
+// right of x (a margin of 1e-9 covers the rounding of the crossing): there the answer is false
+// without the edges. Otherwise only the edges of x's strip are tested: an edge crosses the line of
+// x only if x.y() lies in its range of y, so the edges left out would not toggle.
+bool inside_curve(const Curve& cv, const Vec2& x) {
+  if (!(x.y() >= cv.poly_lo.y() && x.y() < cv.poly_hi.y())) return false;
+  if (x.x() > cv.poly_hi.x() + 1e-9 * (1.0 + std::abs(cv.poly_hi.x()))) return false;
+  const std::size_t m = cv.polygon.size();
+  const auto b = static_cast<std::size_t>(bin_of_coordinate(x.y(), cv.poly_lo.y(), cv.strip, cv.strips));
   bool in = false;
-  for (std::size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
-    const Vec2& a = poly[i];
-    const Vec2& b = poly[j];
-    if ((a.y() > x.y()) != (b.y() > x.y()) &&
-        x.x() < (b.x() - a.x()) * (x.y() - a.y()) / (b.y() - a.y()) + a.x()) {
+  for (std::int32_t k = cv.strip_start[b]; k < cv.strip_start[b + 1]; ++k) {
+    const auto i = static_cast<std::size_t>(cv.strip_edges[static_cast<std::size_t>(k)]);
+    const Vec2& a = cv.polygon[i];
+    const Vec2& e = cv.polygon[i == 0 ? m - 1 : i - 1];
+    if ((a.y() > x.y()) != (e.y() > x.y()) &&
+        x.x() < (e.x() - a.x()) * (x.y() - a.y()) / (e.y() - a.y()) + a.x()) {
       in = !in;
     }
   }
@@ -578,8 +677,9 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       }
     }
     bounding_box(cv.polygon, cv.poly_lo, cv.poly_hi);
+    index_curve(cv, band, dx);
     const Vec2 probe = cv.fine[cv.fine.size() / 2] + dx * cv.normal[cv.fine.size() / 2];
-    cv.inside_phase = inside_polygon(cv.polygon, cv.poly_lo, cv.poly_hi, probe) ? 1 : 0;
+    cv.inside_phase = inside_curve(cv, probe) ? 1 : 0;
   }
   // Distance to the nearest curve and the phase of that side.
   const auto classify = [&](const Vec2& x, double& dist) {
@@ -589,14 +689,13 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
       const Vec2 xl = cv.fine.front() + domain.delta(cv.fine.front(), x);
       double d = std::numeric_limits<double>::infinity();
       if ((xl.array() >= (cv.lo.array() - band)).all() && (xl.array() <= (cv.hi.array() + band)).all()) {
-        for (const Vec2& f : cv.fine) d = std::min(d, (f - xl).squaredNorm());
-        d = std::sqrt(d);
+        d = std::sqrt(nearest_squared(cv, xl));
       } else {
         d = ((cv.lo - xl).cwiseMax(xl - cv.hi)).cwiseMax(0.0).norm();
       }
       if (d < dist) {
         dist = d;
-        phase = inside_polygon(cv.polygon, cv.poly_lo, cv.poly_hi, xl) ? cv.inside_phase : 1 - cv.inside_phase;
+        phase = inside_curve(cv, xl) ? cv.inside_phase : 1 - cv.inside_phase;
       }
     }
     return phase;
