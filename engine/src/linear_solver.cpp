@@ -338,6 +338,52 @@ class AmgPreconditioner {
     for (Eigen::Index i = 0; i < n; ++i) x[i] = l.x[i];
   }
 
+  /// AmgHierarchy::remap: the finest level rebuilt from `input` (its border, row scaling,
+  /// diagonal and Gauss-Seidel starts), its prolongation's row i copied from row origin[i] of the
+  /// one setup() built (none for origin[i] < 0 and on the border), restriction its transpose; the
+  /// coarser levels and the coarsest factorisation as they were. A hierarchy with one level (too
+  /// small to coarsen) is set up from `input` instead.
+  void remap(const SparseMatrix& input, const std::vector<std::int64_t>& origin) {
+    if (levels_.size() < 2) {
+      setup(input);
+      return;
+    }
+    SparseMatrix a = without_border(input);
+    const Eigen::Index n = a.rows();
+    const auto* from_outer = built_p_.outerIndexPtr();
+    const auto origin_of = [&](Eigen::Index i) {
+      const std::int64_t o = border_[i] || i >= static_cast<Eigen::Index>(origin.size()) ? -1 : origin[i];
+      return o >= 0 && o < built_p_.rows() ? o : -1;
+    };
+    SparseMatrix p(n, built_p_.cols());
+    auto* outer = p.outerIndexPtr();
+    outer[0] = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const std::int64_t o = origin_of(i);
+      outer[i + 1] = outer[i] + (o >= 0 ? from_outer[o + 1] - from_outer[o] : 0);
+    }
+    p.resizeNonZeros(outer[n]);
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const std::int64_t o = origin_of(i);
+      if (o < 0) continue;
+      std::copy(built_p_.innerIndexPtr() + from_outer[o], built_p_.innerIndexPtr() + from_outer[o + 1],
+                p.innerIndexPtr() + outer[i]);
+      std::copy(built_p_.valuePtr() + from_outer[o], built_p_.valuePtr() + from_outer[o + 1],
+                p.valuePtr() + outer[i]);
+    }
+    Level& l = levels_.front();
+    l.a = std::move(a);
+    l.inv_diag = inverse_diagonal(l.a);
+    l.upper = upper_starts(l.a);
+    l.r = p.transpose();
+    l.p = std::move(p);
+    l.b.setZero(n);
+    l.x.setZero(n);
+    l.residual.setZero(n);
+    l.old.setZero(n);
+  }
+
  private:
   struct Level {
     SparseMatrix a;            ///< operator of this level
@@ -384,6 +430,7 @@ class AmgPreconditioner {
     // kept by the decomposition would amplify that mode by its inverse. Eigen's blocked dense products
     // choose their blocking by thread count; one thread keeps the bytes independent of it. Eigen's
     // thread count is then reset to "follow OpenMP" (0), which is what the engine uses everywhere.
+    built_p_ = levels_.size() > 1 ? levels_.front().p : SparseMatrix();
     for (Level& l : levels_) {
       const Eigen::Index n = l.a.rows();
       l.b.setZero(n);
@@ -670,6 +717,7 @@ class AmgPreconditioner {
 
   Parameters parameters_;
   mutable std::vector<Level> levels_;  ///< mutable: the work vectors of the V-cycle
+  SparseMatrix built_p_;               ///< the finest level's prolongation as setup() built it (for remap)
   std::vector<char> border_;  ///< 1 for the rows (and columns) left out of the hierarchy
   Eigen::VectorXd row_scale_;  ///< 1 / a_ii of the input matrix (1 where a_ii = 0 or on the border)
   Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> coarse_;
@@ -884,6 +932,13 @@ bool AmgHierarchy::build(const SparseMatrix& equilibrated) {
 
 bool AmgHierarchy::empty() const { return !impl_->built; }
 
+void AmgHierarchy::remap(const SparseMatrix& equilibrated, const std::vector<std::int64_t>& origin) {
+  if (!impl_->built) return;
+  impl_->amg.remap(equilibrated, origin);
+  impl_->built = impl_->amg.info() == Eigen::Success;
+  if (!impl_->built) impl_->amg = AmgPreconditioner();
+}
+
 struct AmgAccess {
   static const AmgPreconditioner& of(const AmgHierarchy& h) { return h.impl_->amg; }
 };
@@ -930,6 +985,7 @@ SolveReport solve_linear(SparseMatrix& a, Eigen::VectorXd& b, Eigen::VectorXd& x
       // not converge, one built from this matrix, continuing from where the first stopped.
       AmgHierarchy& hierarchy = *options.hierarchy;
       set_up = true;
+      if (options.reuse_hierarchy && options.remap != nullptr) hierarchy.remap(a, *options.remap);
       if (options.reuse_hierarchy && !hierarchy.empty()) {
         const int budget = std::min(options.max_iterations, std::max(options.reuse_max_iterations, 1));
         converged =

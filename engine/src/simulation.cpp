@@ -87,6 +87,49 @@ void merge_row(Row& row) {
 /// solve took 64.0 instead of 59.6 ms per step.
 constexpr int kSetupIterations = 6;
 
+/// For each unknown r of this step's pressure system (phase phase_of[r], at `position[r]`), the
+/// unknown of the system the kept hierarchy was built for (source.build_phase and build_position)
+/// of the same phase nearest to it, for AmgHierarchy::remap; -1 when none lies within 16 dx. Ties
+/// go to the lower index. The last row (the mean's unknown) takes the build's last row.
+std::vector<std::int64_t> remap_origins(const PreconditionerSource& source, const std::vector<Vec2>& position,
+                                        const std::vector<int>& phase_of, const Domain& domain, double dx) {
+  const std::size_t np = position.size();
+  std::vector<std::int64_t> origin(np + 1, -1);
+  origin[np] = source.matrix.rows() - 1;
+  for (int ph = 0; ph < 2; ++ph) {
+    std::vector<Vec2> points;
+    std::vector<std::int64_t> rows;
+    for (std::size_t q = 0; q < source.build_phase.size(); ++q) {
+      if (source.build_phase[q] != ph) continue;
+      points.push_back(source.build_position[q]);
+      rows.push_back(static_cast<std::int64_t>(q));
+    }
+    if (points.empty()) continue;
+    CellList cells(domain, dx);
+    cells.build(points);
+#pragma omp parallel
+    {
+      std::vector<std::int32_t> found;
+#pragma omp for schedule(static)
+      for (std::size_t r = 0; r < np; ++r) {
+        if (phase_of[r] != ph) continue;
+        found.clear();
+        for (double radius = dx; found.empty() && radius <= 16.0 * dx; radius *= 2.0)
+          cells.query(position[r], radius, -1, found);
+        double best = std::numeric_limits<double>::infinity();
+        for (const std::int32_t j : found) {
+          const double d = domain.delta(position[r], points[static_cast<std::size_t>(j)]).squaredNorm();
+          if (d < best) {
+            best = d;
+            origin[r] = rows[static_cast<std::size_t>(j)];
+          }
+        }
+      }
+    }
+  }
+  return origin;
+}
+
 /// The kinematic viscosity of fluid particle i's viscous term, explicit or implicit: its phase's;
 /// at interface particles under the low-viscosity condition (seed §3.1, Zhou et al. 2017) the
 /// averaged viscous force, taken as the mean viscosity times the two-sided Laplacian. The mean of
@@ -889,20 +932,38 @@ const StepReport& Simulation::step(double max_dt) {
   // The multigrid hierarchy of an earlier step serves while it is younger than
   // method.preconditioner_reuse steps and was built for the same unknowns (the same slots, in the
   // same order); it lives in state_.preconditioner, so a resumed run rebuilds the same one.
+  //    When the unknowns have changed since (a remeshing, other interface particles), the hierarchy
+  //    is remapped onto them (AmgHierarchy::remap: each unknown takes the prolongation row of the
+  //    build's nearest unknown of its phase) instead of built again, within the same age limit.
   PreconditionerSource source;
+  std::vector<std::int64_t> origin;  // of a remap
   const bool keep_hierarchy = so.kind == LinearSolverKind::gmres_amg && spec_.method.preconditioner_reuse > 1;
   if (keep_hierarchy) {
     source.layout.resize(static_cast<std::size_t>(np));
     for (std::int64_t r = 0; r < np; ++r) source.layout[r] = 2 * particle_of[r] + phase_of[r];
     const PreconditionerSource& kept = state_.preconditioner;
-    const bool reuse = !kept.empty() && kept.matrix.rows() == nu && kept.layout == source.layout &&
-                       state_.step + 1 - kept.step < spec_.method.preconditioner_reuse;
-    if (reuse && hierarchy_step_ != kept.step) {
-      hierarchy_step_ = -1;
-      if (hierarchy_.build(kept.matrix)) hierarchy_step_ = kept.step;
+    const bool young = !kept.empty() && state_.step + 1 - kept.step < spec_.method.preconditioner_reuse;
+    const bool same = young && kept.layout == source.layout;
+    const bool remap = young && !same && kept.can_remap();
+    if ((same || remap) && (hierarchy_step_ != kept.step || hierarchy_remap_step_ != kept.remap_step)) {
+      hierarchy_step_ = hierarchy_remap_step_ = -1;
+      if (hierarchy_.build(kept.matrix)) {
+        if (kept.remap_step >= 0) hierarchy_.remap(kept.remap_matrix, kept.remap_origin);
+        if (!hierarchy_.empty()) {
+          hierarchy_step_ = kept.step;
+          hierarchy_remap_step_ = kept.remap_step;
+        }
+      }
+    }
+    const bool held = hierarchy_step_ == kept.step && hierarchy_remap_step_ == kept.remap_step;
+    if (remap && held) {
+      std::vector<Vec2> position(static_cast<std::size_t>(np));
+      for (std::int64_t r = 0; r < np; ++r) position[r] = P.position[particle_of[r]];
+      origin = remap_origins(kept, position, phase_of, domain, dx);
+      so.remap = &origin;
     }
     so.hierarchy = &hierarchy_;
-    so.reuse_hierarchy = reuse && hierarchy_step_ == kept.step;
+    so.reuse_hierarchy = (same || remap) && held;
     so.reuse_max_iterations = 2 * kept.iterations + 10;
   }
   const Eigen::VectorXd guess = x;
@@ -910,7 +971,8 @@ const StepReport& Simulation::step(double max_dt) {
   bool same_source = false;  // the kept source serves on (state_.preconditioner stays)
   int extra = 0;             // ... and this solve's iterations beyond its build solve's
   if (keep_hierarchy) {
-    if (rep.solve.hierarchy_built) hierarchy_step_ = -1;  // it holds this matrix's now
+    // It holds this matrix's hierarchy now, or the kept one remapped onto this matrix.
+    if (rep.solve.hierarchy_built || so.remap != nullptr) hierarchy_step_ = hierarchy_remap_step_ = -1;
     const PreconditionerSource& kept = state_.preconditioner;
     extra = std::max(rep.solve.iterations - kept.iterations, 0);
     if (rep.solve.hierarchy_built && rep.solve.ok) {
@@ -918,6 +980,12 @@ const StepReport& Simulation::step(double max_dt) {
       source.step = state_.step + 1;
       // The iterations with it (after the kept one's budget, when that one did not converge).
       source.iterations = rep.solve.iterations - (rep.solve.hierarchy_rebuilt ? so.reuse_max_iterations : 0);
+      source.build_phase.resize(static_cast<std::size_t>(np));
+      source.build_position.resize(static_cast<std::size_t>(np));
+      for (std::int64_t r = 0; r < np; ++r) {
+        source.build_phase[r] = static_cast<std::uint8_t>(phase_of[r]);
+        source.build_position[r] = P.position[particle_of[r]];
+      }
       hierarchy_step_ = source.step;
     } else if (rep.solve.ok && extra * (kept.uses + 1) < kSetupIterations + kept.extra) {
       // Building a hierarchy costs about kSetupIterations GMRES iterations; one kept for m
@@ -1110,8 +1178,17 @@ const StepReport& Simulation::step(double max_dt) {
   state_.nodal_pressure = std::move(nodal);
   state_.nodal_pressure_other = std::move(nodal_other);
   if (same_source) {
-    state_.preconditioner.uses += 1;
-    state_.preconditioner.extra += extra;
+    PreconditionerSource& kept = state_.preconditioner;
+    kept.uses += 1;
+    kept.extra += extra;
+    if (so.remap != nullptr) {
+      kept.layout = std::move(source.layout);
+      kept.remap_step = state_.step + 1;
+      kept.remap_matrix = a;  // equilibrated, as the remap saw it
+      kept.remap_origin = std::move(origin);
+      hierarchy_step_ = kept.step;
+      hierarchy_remap_step_ = kept.remap_step;
+    }
   } else {
     state_.preconditioner = std::move(source);
   }
@@ -1127,14 +1204,16 @@ const StepReport& Simulation::step(double max_dt) {
                 : spec_.method.remesh_interval > 0 && state_.step % spec_.method.remesh_interval == 0;
   if (remesh_now) {
     state_.remesh_travel = 0.0;  // also when the remeshing is skipped: it is tried again a travel later
+    PreconditionerSource kept_source = std::move(state_.preconditioner);  // (a remeshing makes a new state)
     if (two_phase_) {
       remesh_two_phase(rep);
     } else {
       remesh(state_, spec_);
     }
-    // The particles moved: the next solve builds its multigrid hierarchy afresh (a remeshing
+    // The particles are new: the next solve remaps the multigrid hierarchy onto them (a remeshing
     // may keep the count and the order of the unknowns, so the layout test would not see it).
-    if (rep.remeshed >= 0) state_.preconditioner = PreconditionerSource{};
+    state_.preconditioner = std::move(kept_source);
+    if (rep.remeshed >= 0) state_.preconditioner.layout.clear();
   }
   rep.interface_particles = 0;
   for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;

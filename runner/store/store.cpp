@@ -518,13 +518,16 @@ class Reader {
     return out;
   }
 
-  /// Reads a 1-D dataset of any length (not per particle).
+  /// Reads a dataset of any length (not per particle) with `components` columns (1: 1-D).
   template <class T>
-  std::vector<T> read_any(const std::string& name) const {
+  std::vector<T> read_any(const std::string& name, int components = 1) const {
     const DatasetHandle dset = open_dataset(name);
     const auto [rows, cols] = shape<T>(dset, name);
-    if (cols != 1) damaged("dataset `" + name + "` has shape " + shape_text(rows, cols) + ", expected (M)");
-    std::vector<T> out(rows);
+    if (cols != components) {
+      damaged("dataset `" + name + "` has shape " + shape_text(rows, cols) + ", expected " +
+              (components == 1 ? std::string("(M)") : "(M x " + std::to_string(components) + ")"));
+    }
+    std::vector<T> out(rows * static_cast<std::size_t>(cols));
     read_into(dset, name, out.data(), rows);
     return out;
   }
@@ -684,18 +687,29 @@ void write_checkpoint(const fs::path& path, const State& state, const Checkpoint
   const PreconditionerSource& pc = state.preconditioner;
   if (!pc.empty()) {
     // What the solve's multigrid hierarchy was built from (State::preconditioner), in compressed
-    // rows: a resumed run builds the same hierarchy from it.
-    const SparseMatrix& m = pc.matrix;
-    const std::vector<std::int64_t> start(m.outerIndexPtr(), m.outerIndexPtr() + m.rows() + 1);
-    const std::vector<std::int64_t> column(m.innerIndexPtr(), m.innerIndexPtr() + m.nonZeros());
+    // rows, and what it was remapped onto: a resumed run builds (and remaps) the same hierarchy.
+    const auto write_matrix = [&w](const std::string& prefix, const SparseMatrix& m) {
+      const std::vector<std::int64_t> start(m.outerIndexPtr(), m.outerIndexPtr() + m.rows() + 1);
+      const std::vector<std::int64_t> column(m.innerIndexPtr(), m.innerIndexPtr() + m.nonZeros());
+      w.dataset(prefix + "row_start", start.data(), start.size(), 1);
+      w.dataset(prefix + "column", column.data(), column.size(), 1);
+      w.dataset(prefix + "value", m.valuePtr(), static_cast<std::size_t>(m.nonZeros()), 1);
+    };
     w.number_attribute("preconditioner_step", pc.step);
     w.number_attribute("preconditioner_iterations", static_cast<std::int64_t>(pc.iterations));
     w.number_attribute("preconditioner_uses", static_cast<std::int64_t>(pc.uses));
     w.number_attribute("preconditioner_extra", static_cast<std::int64_t>(pc.extra));
-    w.dataset("preconditioner_row_start", start.data(), start.size(), 1);
-    w.dataset("preconditioner_column", column.data(), column.size(), 1);
-    w.dataset("preconditioner_value", m.valuePtr(), static_cast<std::size_t>(m.nonZeros()), 1);
+    write_matrix("preconditioner_", pc.matrix);
     w.dataset("preconditioner_layout", pc.layout.data(), pc.layout.size(), 1);
+    if (pc.can_remap()) {
+      w.dataset("preconditioner_build_phase", pc.build_phase.data(), pc.build_phase.size(), 1);
+      w.dataset("preconditioner_build_position", as_doubles(pc.build_position), pc.build_position.size(), 2);
+    }
+    if (pc.remap_step >= 0) {
+      w.number_attribute("preconditioner_remap_step", pc.remap_step);
+      write_matrix("preconditioner_remap_", pc.remap_matrix);
+      w.dataset("preconditioner_remap_origin", pc.remap_origin.data(), pc.remap_origin.size(), 1);
+    }
   }
   w.commit();
 }
@@ -728,43 +742,81 @@ Snapshot read_snapshot(const fs::path& path) {
 }
 
 namespace {
-/// State::preconditioner from its four datasets and four root attributes, checked for consistency.
+/// State::preconditioner from its datasets and root attributes (the build's phases and positions
+/// and the remap optional: checkpoints of earlier versions have neither), checked for consistency.
 void read_preconditioner(const Reader& r, State& st) {
-  const std::vector<std::int64_t> start = r.read_any<std::int64_t>("preconditioner_row_start");
-  const std::vector<std::int64_t> column = r.read_any<std::int64_t>("preconditioner_column");
-  const std::vector<double> value = r.read_any<double>("preconditioner_value");
+  const auto bad = [&r](const std::string& what) {
+    r.damaged("inconsistent preconditioner datasets: " + what);
+  };
+  // A square matrix in compressed rows from <prefix>row_start, column and value.
+  const auto read_matrix = [&](const std::string& prefix, const std::string& label) {
+    const std::vector<std::int64_t> start = r.read_any<std::int64_t>(prefix + "row_start");
+    const std::vector<std::int64_t> column = r.read_any<std::int64_t>(prefix + "column");
+    const std::vector<double> value = r.read_any<double>(prefix + "value");
+    if (start.size() < 2 || start.front() != 0 || start.back() != static_cast<std::int64_t>(column.size()) ||
+        column.size() != value.size()) {
+      bad(label + "row starts, columns and values do not match");
+    }
+    const auto rows = static_cast<std::int64_t>(start.size() - 1);
+    if (rows > std::numeric_limits<std::int32_t>::max() ||
+        value.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+      bad(label + "more rows or entries than 32-bit indices hold");
+    }
+    for (std::int64_t i = 0; i < rows; ++i) {
+      if (start[i + 1] < start[i]) bad(label + "row starts decrease at row " + std::to_string(i));
+    }
+    for (const std::int64_t j : column) {
+      if (j < 0 || j >= rows)
+        bad(label + "column " + std::to_string(j) + " outside 0.." + std::to_string(rows - 1));
+    }
+    SparseMatrix m(rows, rows);
+    m.resizeNonZeros(static_cast<Eigen::Index>(value.size()));
+    for (std::int64_t i = 0; i <= rows; ++i)
+      m.outerIndexPtr()[i] = static_cast<SparseMatrix::StorageIndex>(start[i]);
+    for (std::size_t k = 0; k < column.size(); ++k) {
+      m.innerIndexPtr()[k] = static_cast<SparseMatrix::StorageIndex>(column[k]);
+      m.valuePtr()[k] = value[k];
+    }
+    return m;
+  };
   PreconditionerSource& pc = st.preconditioner;
+  pc.matrix = read_matrix("preconditioner_", "");
   pc.layout = r.read_any<std::int64_t>("preconditioner_layout");
   pc.step = r.integer_attribute("preconditioner_step");
   pc.iterations = static_cast<int>(r.integer_attribute("preconditioner_iterations"));
   pc.uses = static_cast<int>(r.integer_attribute("preconditioner_uses"));
   pc.extra = static_cast<int>(r.integer_attribute("preconditioner_extra"));
-  const auto bad = [&r](const std::string& what) { r.damaged("inconsistent preconditioner datasets: " + what); };
-  if (start.size() < 2 || start.front() != 0 || start.back() != static_cast<std::int64_t>(column.size()) ||
-      column.size() != value.size()) {
-    bad("row starts, columns and values do not match");
-  }
-  const auto rows = static_cast<std::int64_t>(start.size() - 1);
-  if (rows > std::numeric_limits<std::int32_t>::max() ||
-      value.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
-    bad("more rows or entries than 32-bit indices hold");
-  }
-  for (std::int64_t i = 0; i < rows; ++i) {
-    if (start[i + 1] < start[i]) bad("row starts decrease at row " + std::to_string(i));
-  }
-  for (const std::int64_t j : column) {
-    if (j < 0 || j >= rows) bad("column " + std::to_string(j) + " outside 0.." + std::to_string(rows - 1));
-  }
-  if (static_cast<std::int64_t>(pc.layout.size()) >= rows) bad("the layout is longer than the matrix");
+  const std::int64_t rows = pc.matrix.rows();
   if (pc.step < 0 || pc.step > st.step) bad("built at step " + std::to_string(pc.step));
-  SparseMatrix& m = pc.matrix;
-  m.resize(rows, rows);
-  m.resizeNonZeros(static_cast<Eigen::Index>(value.size()));
-  for (std::int64_t i = 0; i <= rows; ++i) m.outerIndexPtr()[i] = static_cast<SparseMatrix::StorageIndex>(start[i]);
-  for (std::size_t k = 0; k < column.size(); ++k) {
-    m.innerIndexPtr()[k] = static_cast<SparseMatrix::StorageIndex>(column[k]);
-    m.valuePtr()[k] = value[k];
+  if (r.has_dataset("preconditioner_build_phase")) {
+    pc.build_phase = r.read_any<std::uint8_t>("preconditioner_build_phase");
+    const std::vector<double> flat = r.read_any<double>("preconditioner_build_position", 2);
+    pc.build_position.resize(flat.size() / 2);
+    for (std::size_t q = 0; q < pc.build_position.size(); ++q)
+      pc.build_position[q] = Vec2(flat[2 * q], flat[2 * q + 1]);
+    if (pc.build_phase.size() != pc.build_position.size() ||
+        static_cast<std::int64_t>(pc.build_phase.size()) >= rows) {
+      bad("the build's phases and positions do not match its matrix");
+    }
+    for (const std::uint8_t ph : pc.build_phase) {
+      if (ph > 1) bad("build phase " + std::to_string(ph));
+    }
   }
+  std::int64_t serving = rows;  // the rows of the system it serves now
+  if (r.has_attribute("preconditioner_remap_step")) {
+    pc.remap_step = r.integer_attribute("preconditioner_remap_step");
+    pc.remap_matrix = read_matrix("preconditioner_remap_", "remap matrix: ");
+    pc.remap_origin = r.read_any<std::int64_t>("preconditioner_remap_origin");
+    serving = pc.remap_matrix.rows();
+    if (pc.remap_step < pc.step || pc.remap_step > st.step)
+      bad("remapped at step " + std::to_string(pc.remap_step));
+    if (static_cast<std::int64_t>(pc.remap_origin.size()) != serving) bad("one origin per remapped row");
+    for (const std::int64_t o : pc.remap_origin) {
+      if (o < -1 || o >= rows)
+        bad("origin " + std::to_string(o) + " outside -1.." + std::to_string(rows - 1));
+    }
+  }
+  if (static_cast<std::int64_t>(pc.layout.size()) >= serving) bad("the layout is longer than the matrix");
 }
 }  // namespace
 

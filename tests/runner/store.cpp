@@ -638,9 +638,51 @@ TEST_F(StoreTest, CheckpointKeepsThePreconditionerSourceBitForBit) {
   EXPECT_EQ(q.uses, 2);
   EXPECT_EQ(q.extra, 5);
 
+  EXPECT_TRUE(q.build_phase.empty());
+  EXPECT_EQ(q.remap_step, -1);
+
+  // With the build's phases and positions and a remap (AmgHierarchy::remap) onto 55 unknowns.
+  for (int r = 0; r + 1 < rows; ++r) {
+    pc.build_phase.push_back(static_cast<std::uint8_t>(r % 3 == 0 ? 1 : 0));
+    pc.build_position.emplace_back(random_double(rng), random_double(rng));
+  }
+  const int remapped = 55;
+  t.clear();
+  for (int r = 0; r < remapped; ++r) {
+    t.emplace_back(r, r, 1.0 + random_double(rng));
+    t.emplace_back(r, (r * 5 + 1) % remapped, random_double(rng));
+  }
+  pc.remap_matrix.resize(remapped, remapped);
+  pc.remap_matrix.setFromTriplets(t.begin(), t.end());
+  for (int r = 0; r < remapped; ++r) pc.remap_origin.push_back(r % 11 == 0 ? -1 : (r * 3) % rows);
+  pc.remap_step = 39;
+  pc.layout.resize(remapped - 1);
+  write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
+  const mlpgr::PreconditionerSource m = read_checkpoint(path).state.preconditioner;
+  EXPECT_SAME_BYTES(m.build_phase, pc.build_phase);
+  ASSERT_EQ(m.build_position.size(), pc.build_position.size());
+  EXPECT_EQ(std::memcmp(m.build_position.data(), pc.build_position.data(),
+                        pc.build_position.size() * sizeof(mlpgr::Vec2)),
+            0);
+  EXPECT_EQ(m.remap_step, 39);
+  ASSERT_EQ(m.remap_matrix.rows(), remapped);
+  ASSERT_EQ(m.remap_matrix.nonZeros(), pc.remap_matrix.nonZeros());
+  EXPECT_EQ(std::memcmp(m.remap_matrix.valuePtr(), pc.remap_matrix.valuePtr(),
+                        pc.remap_matrix.nonZeros() * sizeof(double)),
+            0);
+  EXPECT_SAME_BYTES(m.remap_origin, pc.remap_origin);
+  EXPECT_SAME_BYTES(m.layout, pc.layout);
+
+  pc.remap_origin[3] = rows;
+  write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
+  std::string message = damage_message(path, read_checkpoint_fn);
+  EXPECT_NE(message.find("inconsistent preconditioner datasets: origin 57 outside -1..56"), std::string::npos)
+      << message;
+  pc.remap_origin[3] = 0;
+
   pc.matrix.innerIndexPtr()[5] = rows + 2;
   write_checkpoint(path, s, CheckpointInfo{"h", "{}"});
-  const std::string message = damage_message(path, read_checkpoint_fn);
+  message = damage_message(path, read_checkpoint_fn);
   EXPECT_NE(message.find("inconsistent preconditioner datasets: column 59 outside 0..56"), std::string::npos)
       << message;
 }

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -231,6 +232,75 @@ TEST(LinearSolver, AHierarchyBuiltAgainFromItsMatrixGivesTheSameBytes) {
   Eigen::VectorXd x1, x2;
   const mlpgr::SolveReport r1 = solve_kept(second, kept, true, x1);
   const mlpgr::SolveReport r2 = solve_kept(second, again, true, x2);
+  ASSERT_TRUE(r1.ok && r2.ok);
+  EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  ASSERT_EQ(x1.size(), x2.size());
+  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+}
+
+// AmgHierarchy::remap (what the stepper does after a remeshing): a hierarchy built on a 60 x 60
+// grid, carried over to a 64 x 64 grid by giving each new unknown the prolongation row of the old
+// unknown whose cell holds its centre, preconditions the new system to the same tolerance and
+// solution within the budget the stepper gives a kept hierarchy (twice its own hierarchy's
+// iterations plus 10; beyond it a new one is built). Measured: 29 against 13 iterations; the
+// aggregates hold 14 % more unknowns than they were built for, which a remeshing that keeps the
+// spacing does not do (docs/method.md §3 has the bubble's counts).
+TEST(LinearSolver, ARemappedHierarchySolvesASystemOnOtherUnknowns) {
+  const int n0 = 60, n1 = 64;
+  const System first = bordered_neumann(n0), other = bordered_neumann(n1);
+  mlpgr::AmgHierarchy h;
+  Eigen::VectorXd x;
+  ASSERT_TRUE(solve_kept(first, h, false, x).ok);
+  std::vector<std::int64_t> origin(static_cast<std::size_t>(n1) * n1 + 1);
+  for (int j = 0; j < n1; ++j) {
+    for (int i = 0; i < n1; ++i) {
+      const auto old_cell = [&](int k) { return std::min(n0 - 1, static_cast<int>((k + 0.5) / n1 * n0)); };
+      origin[static_cast<std::size_t>(j) * n1 + i] =
+          static_cast<std::int64_t>(old_cell(j)) * n0 + old_cell(i);
+    }
+  }
+  origin.back() = static_cast<std::int64_t>(n0) * n0;  // the mean's row (on the border: no prolongation)
+  mlpgr::SolverOptions o;
+  o.tolerance = 1e-10;
+  o.hierarchy = &h;
+  o.reuse_hierarchy = true;
+  o.remap = &origin;
+  mlpgr::SparseMatrix a = other.a;
+  Eigen::VectorXd b = other.b;
+  x = Eigen::VectorXd::Zero(b.size());
+  const mlpgr::SolveReport remapped = mlpgr::solve_linear(a, b, x, o);
+  ASSERT_TRUE(remapped.ok) << remapped.message;
+  EXPECT_FALSE(remapped.hierarchy_built);
+  EXPECT_LE(remapped.residual, 1e-9);
+  EXPECT_LT((x - other.exact).lpNorm<Eigen::Infinity>(), 1e-6 * other.exact.lpNorm<Eigen::Infinity>());
+  mlpgr::AmgHierarchy fresh;
+  const mlpgr::SolveReport own = solve_kept(other, fresh, false, x);
+  ASSERT_TRUE(own.ok) << own.message;
+  std::printf(
+      "GMRES + AMG iterations on the 64^2 system: %d with its own hierarchy, %d with the 60^2 one's "
+      "remapped\n",
+      own.iterations, remapped.iterations);
+  EXPECT_LE(remapped.iterations, 2 * own.iterations + 10);
+}
+
+// A remap onto the unknowns the hierarchy was built for, with its own matrix, changes nothing: the
+// solves it preconditions give the same bytes (the finest level is rebuilt as the build made it).
+TEST(LinearSolver, AHierarchyRemappedOntoItsOwnUnknownsGivesTheSameBytes) {
+  const System first = bordered_neumann(60), second = varied(60, 0.1);
+  mlpgr::AmgHierarchy kept, remapped;
+  mlpgr::SparseMatrix equilibrated = first.a;
+  Eigen::VectorXd b = first.b, x = Eigen::VectorXd::Zero(b.size());
+  mlpgr::SolverOptions o;
+  o.hierarchy = &kept;
+  ASSERT_TRUE(mlpgr::solve_linear(equilibrated, b, x, o).ok);
+  ASSERT_TRUE(remapped.build(equilibrated));
+  std::vector<std::int64_t> identity(static_cast<std::size_t>(equilibrated.rows()));
+  for (std::size_t i = 0; i < identity.size(); ++i) identity[i] = static_cast<std::int64_t>(i);
+  remapped.remap(equilibrated, identity);
+  Eigen::VectorXd x1, x2;
+  const mlpgr::SolveReport r1 = solve_kept(second, kept, true, x1);
+  const mlpgr::SolveReport r2 = solve_kept(second, remapped, true, x2);
   ASSERT_TRUE(r1.ok && r2.ok);
   EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
   EXPECT_EQ(r1.iterations, r2.iterations);

@@ -12,8 +12,10 @@
 /// where BiCGSTAB + ILUT (the method-notes proposal, "bicgstab") needs ~60 iterations at
 /// 1e4 and stalls at a true residual of 3e-5 at 4e4 to 1e5.
 #include <Eigen/SparseCore>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "mlpgr/case.hpp"
 
@@ -53,6 +55,15 @@ class AmgHierarchy {
   /// coarsest level cannot be factorised; the hierarchy is then empty.
   bool build(const SparseMatrix& equilibrated);
   [[nodiscard]] bool empty() const;
+  /// Carries a built hierarchy over to a system on other unknowns (after a remeshing, or when the
+  /// interface particles change the pressure slots), in place of a new build: the finest level
+  /// becomes the equilibrated matrix given (its smoother, border and row scaling are that
+  /// matrix's), its prolongation's row i is row origin[i] of the prolongation the build made (an
+  /// unknown of the build's system near unknown i; none for origin[i] < 0), and the coarser levels
+  /// stay the build's. The coarse correction is then not the Galerkin one of the new matrix, only
+  /// close to it while the unknowns stay close to the build's. A hierarchy too small to coarsen is
+  /// built from the matrix instead. Deterministic and independent of the thread count.
+  void remap(const SparseMatrix& equilibrated, const std::vector<std::int64_t>& origin);
 
  private:
   friend struct AmgAccess;
@@ -79,6 +90,9 @@ struct SolverOptions {
   AmgHierarchy* hierarchy = nullptr;
   bool reuse_hierarchy = false;
   int reuse_max_iterations = 2000;
+  /// With reuse_hierarchy: the kept hierarchy is first remapped (AmgHierarchy::remap) onto this
+  /// solve's matrix with these origins, one per row; nullptr: it serves as it is.
+  const std::vector<std::int64_t>* remap = nullptr;
 };
 
 /// The options of a solver kind: GMRES + AMG, BiCGSTAB + ILUT or UMFPACK, other fields at their defaults.

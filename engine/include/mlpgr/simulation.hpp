@@ -84,9 +84,11 @@ class Simulation {
   StepReport report_;
   bool two_phase_ = false;  ///< both fluids have particles (remeshing conforms to the interface)
   /// The pressure solve's multigrid hierarchy, built from state_.preconditioner: a cache, built
-  /// again from that source when it does not hold it (hierarchy_step_ != its step), e.g. on resume.
+  /// (and remapped) again from that source when it does not hold it (hierarchy_step_ and
+  /// hierarchy_remap_step_ are not its step and remap_step), e.g. on resume.
   AmgHierarchy hierarchy_;
   std::int64_t hierarchy_step_ = -1;
+  std::int64_t hierarchy_remap_step_ = -1;
   /// Neighbour lists within wide_radius_ (r_s + R_I + kNeighbourSkin dx) of the positions
   /// wide_positions_: a cache. A step narrows them to its r_s + R_I lists while no particle has moved
   /// by more than half the skin since (narrow_neighbours, exactly the search's lists), and searches

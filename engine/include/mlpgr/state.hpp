@@ -9,16 +9,31 @@
 namespace mlpgr {
 
 /// What the pressure solve's multigrid hierarchy was last built from, when steps reuse it
-/// (method.preconditioner_reuse > 1): a resumed run builds the same hierarchy again from it, so it
-/// continues bit for bit. Empty (matrix with 0 rows) when none is kept: the next solve builds one.
+/// (method.preconditioner_reuse > 1), and what it was last remapped onto (AmgHierarchy::remap): a
+/// resumed run builds the same hierarchy again from it, so it continues bit for bit. Empty (matrix
+/// with 0 rows) when none is kept: the next solve builds one.
 struct PreconditionerSource {
-  SparseMatrix matrix;               ///< the equilibrated pressure matrix it was built from
-  std::vector<std::int64_t> layout;  ///< per unknown: 2 x particle index + phase (the border: none)
-  std::int64_t step = -1;            ///< the step (State::step after it) whose solve built it
-  int iterations = 0;                ///< GMRES iterations of that solve
-  int uses = 0;                      ///< solves it has served since (without being built again)
-  int extra = 0;                     ///< their iterations beyond `iterations`, summed
+  SparseMatrix matrix;  ///< the equilibrated pressure matrix it was built from
+  /// Per unknown of the system it serves now: 2 x particle index + phase (the border: none). A
+  /// remeshing clears it (the particles are new), so the next solve remaps the hierarchy.
+  std::vector<std::int64_t> layout;
+  std::int64_t step = -1;  ///< the step (State::step after it) whose solve built it
+  int iterations = 0;      ///< GMRES iterations of that solve
+  int uses = 0;            ///< solves it has served since (without being built again)
+  int extra = 0;           ///< their iterations beyond `iterations`, summed
+  /// Per unknown of `matrix`: its phase and its particle's position at the build, where a remap
+  /// looks for the origins of other unknowns. Empty in checkpoints of earlier versions (the
+  /// hierarchy is then built again instead of remapped).
+  std::vector<std::uint8_t> build_phase;
+  std::vector<Vec2> build_position;
+  /// Remapped at step remap_step (-1: never) onto remap_matrix (equilibrated) with remap_origin.
+  std::int64_t remap_step = -1;
+  SparseMatrix remap_matrix;
+  std::vector<std::int64_t> remap_origin;
   [[nodiscard]] bool empty() const { return matrix.rows() == 0; }
+  [[nodiscard]] bool can_remap() const {
+    return !build_phase.empty() && build_phase.size() == build_position.size();
+  }
 };
 
 struct State {
