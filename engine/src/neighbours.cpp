@@ -249,12 +249,6 @@ void CellList::query_unchecked(const Vec2& x, double radius, std::int32_t skip,
   std::sort(out.begin() + static_cast<std::ptrdiff_t>(first_out), out.end());
 }
 
-std::int64_t CellList::count_unchecked(const Vec2& x, double radius, std::int32_t skip) const {
-  std::int64_t count = 0;
-  visit(x, radius, skip, [&count](std::int32_t, bool in) { count += in; });
-  return count;
-}
-
 namespace {
 
 // Insertion sort: the lists are short (about 20 for the MLS support) and arrive as a few increasing
@@ -296,36 +290,44 @@ void find_neighbours(const CellList& cells, std::span<const Vec2> points, double
                      " points, " + std::to_string(points.size()) + " given");
   }
   const auto n = static_cast<std::int64_t>(points.size());
-  // Every entry is overwritten below; resize rather than assign keeps a reused list free of a fill.
   out.offsets.resize(static_cast<std::size_t>(n) + 1);
   out.offsets[0] = 0;
 
-  // Two passes over the particles, each an OpenMP loop with independent iterations: count the
-  // neighbours of each particle, turn the counts into offsets, then gather each list straight into its
-  // slot and sort it. Both passes visit the same candidates with the same test, so the counts match
-  // the lists, and each list depends only on the points: the result is the same for any thread count.
+  // One pass over the particles in fixed blocks (an OpenMP loop with independent iterations): each
+  // block gathers its particles' lists, each sorted, into a buffer of its own and counts them;
+  // the counts become offsets, and the blocks are copied into place in parallel. Each list depends
+  // only on the points, so the result is the same for any thread count (and the same as the two
+  // passes of count and fill this replaced, which visited every candidate twice).
+  constexpr std::int64_t kBlock = 512;
+  const std::int64_t blocks = (n + kBlock - 1) / kBlock;
   std::int64_t* const offsets = out.offsets.data();
-#pragma omp parallel for schedule(dynamic, 512)
-  for (std::int64_t i = 0; i < n; ++i) {
-    offsets[i + 1] =
-        cells.count_unchecked(points[static_cast<std::size_t>(i)], radius, static_cast<std::int32_t>(i));
+  std::vector<std::vector<std::int32_t>> block_lists(static_cast<std::size_t>(blocks));
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    std::vector<std::int32_t>& list = block_lists[static_cast<std::size_t>(b)];
+    std::size_t used = 0;  // the block's entries so far (the buffer grows ahead of them)
+    for (std::int64_t i = b * kBlock, stop = std::min(n, i + kBlock); i < stop; ++i) {
+      const std::size_t first = used;
+      // Branch-free fill: every candidate is written at the next free slot and kept only if it is
+      // in (whether it is depends on the jitter of the points and defeats branch prediction).
+      cells.visit(points[static_cast<std::size_t>(i)], radius, static_cast<std::int32_t>(i),
+                  [&list, &used](std::int32_t j, bool in) {
+                    if (used == list.size()) list.resize(2 * list.size() + 1024);
+                    list[used] = j;
+                    used += in;
+                  });
+      sort_short_list(list.data() + first, list.data() + used);
+      offsets[i + 1] = static_cast<std::int64_t>(used - first);
+    }
+    list.resize(used);
   }
   for (std::int64_t i = 0; i < n; ++i) offsets[i + 1] += offsets[i];
   out.indices.resize(static_cast<std::size_t>(offsets[n]));
   std::int32_t* const indices = out.indices.data();
-#pragma omp parallel for schedule(dynamic, 512)
-  for (std::int64_t i = 0; i < n; ++i) {
-    std::int32_t* const first = indices + offsets[i];
-    std::int32_t* const end = indices + offsets[i + 1];
-    std::int32_t* last = first;
-    // Branch-free fill: write every candidate at the next free slot, keep it only if it is in. The
-    // slot past the list belongs to the next particle (maybe another thread), hence the last < end.
-    cells.visit(points[static_cast<std::size_t>(i)], radius, static_cast<std::int32_t>(i),
-                [&last, end](std::int32_t j, bool in) {
-                  if (last < end) *last = j;
-                  last += in;
-                });
-    sort_short_list(first, end);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    const std::vector<std::int32_t>& list = block_lists[static_cast<std::size_t>(b)];
+    std::copy(list.begin(), list.end(), indices + offsets[b * kBlock]);
   }
 }
 

@@ -932,9 +932,10 @@ const StepReport& Simulation::step(double max_dt) {
   // The multigrid hierarchy of an earlier step serves while it is younger than
   // method.preconditioner_reuse steps and was built for the same unknowns (the same slots, in the
   // same order); it lives in state_.preconditioner, so a resumed run rebuilds the same one.
-  //    When the unknowns have changed since (a remeshing, other interface particles), the hierarchy
-  //    is remapped onto them (AmgHierarchy::remap: each unknown takes the prolongation row of the
-  //    build's nearest unknown of its phase) instead of built again, within the same age limit.
+  //    With method.preconditioner_remap, when the unknowns have changed since (a remeshing, other
+  //    interface particles), the hierarchy is remapped onto them (AmgHierarchy::remap: each unknown
+  //    takes the prolongation row of the build's nearest unknown of its phase) instead of built
+  //    again, within the same age limit.
   PreconditionerSource source;
   std::vector<std::int64_t> origin;  // of a remap
   const bool keep_hierarchy = so.kind == LinearSolverKind::gmres_amg && spec_.method.preconditioner_reuse > 1;
@@ -944,7 +945,7 @@ const StepReport& Simulation::step(double max_dt) {
     const PreconditionerSource& kept = state_.preconditioner;
     const bool young = !kept.empty() && state_.step + 1 - kept.step < spec_.method.preconditioner_reuse;
     const bool same = young && kept.layout == source.layout;
-    const bool remap = young && !same && kept.can_remap();
+    const bool remap = young && !same && spec_.method.preconditioner_remap && kept.can_remap();
     if ((same || remap) && (hierarchy_step_ != kept.step || hierarchy_remap_step_ != kept.remap_step)) {
       hierarchy_step_ = hierarchy_remap_step_ = -1;
       if (hierarchy_.build(kept.matrix)) {
@@ -980,11 +981,13 @@ const StepReport& Simulation::step(double max_dt) {
       source.step = state_.step + 1;
       // The iterations with it (after the kept one's budget, when that one did not converge).
       source.iterations = rep.solve.iterations - (rep.solve.hierarchy_rebuilt ? so.reuse_max_iterations : 0);
-      source.build_phase.resize(static_cast<std::size_t>(np));
-      source.build_position.resize(static_cast<std::size_t>(np));
-      for (std::int64_t r = 0; r < np; ++r) {
-        source.build_phase[r] = static_cast<std::uint8_t>(phase_of[r]);
-        source.build_position[r] = P.position[particle_of[r]];
+      if (spec_.method.preconditioner_remap) {  // where a remap looks for origins
+        source.build_phase.resize(static_cast<std::size_t>(np));
+        source.build_position.resize(static_cast<std::size_t>(np));
+        for (std::int64_t r = 0; r < np; ++r) {
+          source.build_phase[r] = static_cast<std::uint8_t>(phase_of[r]);
+          source.build_position[r] = P.position[particle_of[r]];
+        }
       }
       hierarchy_step_ = source.step;
     } else if (rep.solve.ok && extra * (kept.uses + 1) < kSetupIterations + kept.extra) {
@@ -1210,10 +1213,17 @@ const StepReport& Simulation::step(double max_dt) {
     } else {
       remesh(state_, spec_);
     }
-    // The particles are new: the next solve remaps the multigrid hierarchy onto them (a remeshing
-    // may keep the count and the order of the unknowns, so the layout test would not see it).
+    // The particles are new: the next solve builds its multigrid hierarchy afresh, or remaps the
+    // kept one onto them with method.preconditioner_remap (a remeshing may keep the count and the
+    // order of the unknowns, so the layout test would not see it).
     state_.preconditioner = std::move(kept_source);
-    if (rep.remeshed >= 0) state_.preconditioner.layout.clear();
+    if (rep.remeshed >= 0) {
+      if (spec_.method.preconditioner_remap) {
+        state_.preconditioner.layout.clear();
+      } else {
+        state_.preconditioner = PreconditionerSource{};
+      }
+    }
   }
   rep.interface_particles = 0;
   for (std::int64_t i = 0; i < n; ++i) rep.interface_particles += P.is_interface(i) ? 1 : 0;

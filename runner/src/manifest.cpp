@@ -1112,6 +1112,7 @@ CaseSpec to_case_spec(const json& doc) {
   spec.method.solver_max_iterations = m.at("solver_max_iterations").get<int>();
   spec.method.preconditioner_reuse = m.at("preconditioner_reuse").get<int>();
   spec.method.pressure_extrapolation = m.at("pressure_extrapolation").get<bool>();
+  spec.method.preconditioner_remap = m.at("preconditioner_remap").get<bool>();
   spec.method.interface_radius = m.at("interface_radius").get<double>();
   spec.method.interface_threshold = m.at("interface_threshold").get<double>();
   spec.method.curvature_radius = m.at("curvature_radius").get<double>();
@@ -1472,6 +1473,7 @@ ResolvedCase resolve_case(const json& manifest, const std::string& label) {
 namespace {
 // The keys that came after run directories were first written, with the behaviour before them.
 constexpr LegacyKey kLegacyKeys[] = {{"method.position_update", "\"first-order\""},
+                                     {"method.preconditioner_remap", "false"},
                                      {"method.preconditioner_reuse", "1"},
                                      {"method.pressure_extrapolation", "false"},
                                      {"method.remesh_travel", "0"},

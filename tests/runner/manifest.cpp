@@ -754,6 +754,22 @@ TEST(ManifestHash, RemeshTravelAtItsDefaultKeepsEarlierHashes) {
   EXPECT_EQ(mlpgr::runner::resolve_case(resolved, "b.json").spec.method.remesh_travel, 0.8);
 }
 
+TEST(ManifestHash, PreconditionerRemapAtItsDefaultKeepsEarlierHashes) {
+  // method.preconditioner_remap came later, with its default (false: build the hierarchy again when
+  // the unknowns change) the behaviour before it: a case.json without it keeps its hash.
+  json resolved = json::parse(mlpgr::runner::resolve_case(base_manifest(), "a.json").json);
+  ASSERT_EQ(resolved["method"]["preconditioner_remap"], false);
+  const std::string with_default = mlpgr::runner::case_hash(resolved);
+  json without = resolved;
+  without["method"].erase("preconditioner_remap");
+  EXPECT_EQ(mlpgr::runner::case_hash(without), with_default);
+  EXPECT_EQ(mlpgr::runner::add_legacy_keys(without), std::vector<std::string>{"method.preconditioner_remap"});
+  EXPECT_FALSE(mlpgr::runner::resolve_case(without, "legacy.json").spec.method.preconditioner_remap);
+  resolved["method"]["preconditioner_remap"] = true;
+  EXPECT_NE(mlpgr::runner::case_hash(resolved), with_default);
+  EXPECT_TRUE(mlpgr::runner::resolve_case(resolved, "b.json").spec.method.preconditioner_remap);
+}
+
 TEST(ManifestHash, StableAndSensitiveToValuesOnly) {
   const std::string h0 = mlpgr::runner::resolve_case(base_manifest(), "a.json").hash;
   EXPECT_EQ(mlpgr::runner::resolve_case(base_manifest(), "b.json").hash, h0);

@@ -641,12 +641,14 @@ TEST_F(StoreTest, CheckpointKeepsThePreconditionerSourceBitForBit) {
   EXPECT_TRUE(q.build_phase.empty());
   EXPECT_EQ(q.remap_step, -1);
 
-  // With the build's phases and positions and a remap (AmgHierarchy::remap) onto 55 unknowns.
+  // With the build's phases and positions and a remap (AmgHierarchy::remap) onto 60 unknowns: more
+  // than the build had (Rayleigh-Taylor at 60 x 120 remaps 7441 onto 7449), so the layout is longer
+  // than the build's matrix.
   for (int r = 0; r + 1 < rows; ++r) {
     pc.build_phase.push_back(static_cast<std::uint8_t>(r % 3 == 0 ? 1 : 0));
     pc.build_position.emplace_back(random_double(rng), random_double(rng));
   }
-  const int remapped = 55;
+  const int remapped = 60;
   t.clear();
   for (int r = 0; r < remapped; ++r) {
     t.emplace_back(r, r, 1.0 + random_double(rng));

@@ -122,6 +122,10 @@ struct MethodOptions {
   /// counted as 6 iterations), and within a solve that does not converge with it in 2 x its build
   /// solve's iterations + 10 (docs/method.md §3).
   int preconditioner_reuse = 10;
+  /// GMRES + AMG: when the unknowns change (a remeshing, other interface particles), remap the
+  /// kept hierarchy onto them (AmgHierarchy::remap) instead of building it again, within
+  /// preconditioner_reuse steps of its build. Off by default (docs/method.md §3 says why).
+  bool preconditioner_remap = false;
   /// Warm-start the iterative solve from the pressures extrapolated in time, 2 p^n - p^{n-1} per
   /// particle, where the step before gave them (not after a remeshing); false: from p^n
   /// (docs/method.md §3).

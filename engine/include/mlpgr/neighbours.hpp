@@ -102,7 +102,6 @@ class CellList {
   template <class Accept>
   void visit(const Vec2& x, double radius, std::int32_t skip, Accept&& accept) const;
   void query_unchecked(const Vec2& x, double radius, std::int32_t skip, std::vector<std::int32_t>& out) const;
-  [[nodiscard]] std::int64_t count_unchecked(const Vec2& x, double radius, std::int32_t skip) const;
 
   friend void find_neighbours(const CellList& cells, std::span<const Vec2> points, double radius,
                               NeighbourList& out);
