@@ -322,6 +322,20 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
                                  "solver_iterations", "solver_residual"});
 }
 
+// The same with the multigrid hierarchy remapped after a remeshing (method.preconditioner_remap),
+// remeshing every 5 steps as in the manifest: built in step 1, remapped in step 6, so the checkpoint
+// after step 7 holds the build's positions and the remap (its matrix and origins), and the resumed
+// run must remap the same hierarchy (docs/method.md §3).
+TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheHierarchyRemapped) {
+  TempDir tmp("bubble-resume-remap");
+  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
+                           " --quiet --threads 2 --set method.preconditioner_remap=true"
+                           " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
+  expect_resume_equals_straight(tmp, base, 7,
+                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas",
+                                 "area_liquid", "solver_iterations", "solver_residual"});
+}
+
 // The same with the implicit viscous term (method.viscous_term, docs/method.md §1) at twice the
 // capillary step: its q (State::pressure_acceleration) goes through the checkpoint and through the
 // remeshings.
