@@ -425,12 +425,12 @@ class AmgPreconditioner {
       level.p = std::move(p);
       levels_.push_back(std::move(level));
     }
+    built_p_ = levels_.size() > 1 ? levels_.front().p : SparseMatrix();
     // Least squares on the coarsest level, with a relative rank threshold well above round-off:
     // the Neumann PPE without its border is singular (constants), and a round-off singular value
     // kept by the decomposition would amplify that mode by its inverse. Eigen's blocked dense products
     // choose their blocking by thread count; one thread keeps the bytes independent of it. Eigen's
     // thread count is then reset to "follow OpenMP" (0), which is what the engine uses everywhere.
-    built_p_ = levels_.size() > 1 ? levels_.front().p : SparseMatrix();
     for (Level& l : levels_) {
       const Eigen::Index n = l.a.rows();
       l.b.setZero(n);

@@ -14,8 +14,9 @@ namespace mlpgr {
 /// with 0 rows) when none is kept: the next solve builds one.
 struct PreconditionerSource {
   SparseMatrix matrix;  ///< the equilibrated pressure matrix it was built from
-  /// Per unknown of the system it serves now: 2 x particle index + phase (the border: none). A
-  /// remeshing clears it (the particles are new), so the next solve remaps the hierarchy.
+  /// Per unknown of the system it serves now: 2 x particle index + phase (the border: none). With
+  /// method.preconditioner_remap a remeshing clears it (the particles are new), so the next solve
+  /// remaps the hierarchy; without, a remeshing drops the whole source.
   std::vector<std::int64_t> layout;
   std::int64_t step = -1;  ///< the step (State::step after it) whose solve built it
   int iterations = 0;      ///< GMRES iterations of that solve
