@@ -301,6 +301,13 @@ void write_header(Writer& w, std::string_view format, const std::string& case_ha
 
 const double* as_doubles(const std::vector<Vec2>& v) { return v.empty() ? nullptr : v.front().data(); }
 
+/// The points of an (M x 2) dataset read flat, x and y of each in turn.
+std::vector<Vec2> as_vec2(const std::vector<double>& flat) {
+  std::vector<Vec2> out(flat.size() / 2);
+  if (!out.empty()) std::memcpy(out.front().data(), flat.data(), flat.size() * sizeof(double));
+  return out;
+}
+
 std::vector<std::uint8_t> interface_column(const ParticleSet& p) {
   std::vector<std::uint8_t> out(p.size());
   for (std::size_t i = 0; i < p.size(); ++i) out[i] = p.is_interface(i) ? 1 : 0;
@@ -531,12 +538,7 @@ class Reader {
     read_into(dset, name, out.data(), rows);
     return out;
   }
-  std::vector<Vec2> read_vec2(const std::string& name) const {
-    const std::vector<double> flat = read<double>(name, 2);
-    std::vector<Vec2> out(flat.size() / 2);
-    if (!out.empty()) std::memcpy(out.front().data(), flat.data(), flat.size() * sizeof(double));
-    return out;
-  }
+  std::vector<Vec2> read_vec2(const std::string& name) const { return as_vec2(read<double>(name, 2)); }
 
   /// `position` first: its row count is the particle count N every other dataset must have.
   std::vector<Vec2> read_position() {
@@ -790,10 +792,7 @@ void read_preconditioner(const Reader& r, State& st) {
   if (pc.step < 0 || pc.step > st.step) bad("built at step " + std::to_string(pc.step));
   if (r.has_dataset("preconditioner_build_phase")) {
     pc.build_phase = r.read_any<std::uint8_t>("preconditioner_build_phase");
-    const std::vector<double> flat = r.read_any<double>("preconditioner_build_position", 2);
-    pc.build_position.resize(flat.size() / 2);
-    for (std::size_t q = 0; q < pc.build_position.size(); ++q)
-      pc.build_position[q] = Vec2(flat[2 * q], flat[2 * q + 1]);
+    pc.build_position = as_vec2(r.read_any<double>("preconditioner_build_position", 2));
     if (pc.build_phase.size() != pc.build_position.size() ||
         static_cast<std::int64_t>(pc.build_phase.size()) >= rows) {
       bad("the build's phases and positions do not match its matrix");

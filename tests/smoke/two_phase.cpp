@@ -299,6 +299,12 @@ void expect_resume_equals_straight(const TempDir& tmp, const std::string& base, 
   }
 }
 
+// The history columns the bubble's resume tests compare (all but the wall-clock ones).
+const std::vector<std::string> kBubbleResumeColumns = {
+    "step",           "time",     "dt",          "max_speed",
+    "kinetic_energy", "area_gas", "area_liquid", "solver_iterations",
+    "solver_residual"};
+
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
   TempDir tmp("rt-resume");
   const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("rayleigh-taylor")) +
@@ -317,9 +323,7 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
   const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
                            " --quiet --threads 2 --set method.remesh_travel=0.3"
                            " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7,
-                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas", "area_liquid",
-                                 "solver_iterations", "solver_residual"});
+  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
 }
 
 // The same with the multigrid hierarchy remapped after a remeshing (method.preconditioner_remap),
@@ -331,9 +335,7 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheHierarchyRemapped) {
   const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
                            " --quiet --threads 2 --set method.preconditioner_remap=true"
                            " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7,
-                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas",
-                                 "area_liquid", "solver_iterations", "solver_residual"});
+  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
 }
 
 // The same with the implicit viscous term (method.viscous_term, docs/method.md §1) at twice the
@@ -345,9 +347,7 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheImplicitViscousTerm)
       q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
       " --quiet --threads 2 --set method.remesh_travel=0.3 --set method.viscous_term=implicit"
       " --set time.capillary_factor=2 --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7,
-                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas",
-                                 "area_liquid", "solver_iterations", "solver_residual"});
+  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
 }
 
 // Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes

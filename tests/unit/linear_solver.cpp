@@ -171,6 +171,19 @@ mlpgr::SolveReport solve_kept(const System& s, mlpgr::AmgHierarchy& h, bool reus
   return mlpgr::solve_linear(a, b, x, o);
 }
 
+// Two kept hierarchies that must be the same: each preconditions the solve of s (neither is built
+// again), in the same iterations, to the same bytes.
+void expect_same_solves(const System& s, mlpgr::AmgHierarchy& h1, mlpgr::AmgHierarchy& h2) {
+  Eigen::VectorXd x1, x2;
+  const mlpgr::SolveReport r1 = solve_kept(s, h1, true, x1);
+  const mlpgr::SolveReport r2 = solve_kept(s, h2, true, x2);
+  ASSERT_TRUE(r1.ok && r2.ok);
+  EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  ASSERT_EQ(x1.size(), x2.size());
+  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+}
+
 // method.preconditioner_reuse: a hierarchy built from one matrix preconditions the solve of a
 // nearby one to the same tolerance and the same solution, in about as many iterations.
 TEST(LinearSolver, AKeptHierarchySolvesANearbySystem) {
@@ -229,14 +242,7 @@ TEST(LinearSolver, AHierarchyBuiltAgainFromItsMatrixGivesTheSameBytes) {
   ASSERT_TRUE(mlpgr::solve_linear(equilibrated, b, x, o).ok);
   mlpgr::AmgHierarchy again;
   ASSERT_TRUE(again.build(equilibrated));
-  Eigen::VectorXd x1, x2;
-  const mlpgr::SolveReport r1 = solve_kept(second, kept, true, x1);
-  const mlpgr::SolveReport r2 = solve_kept(second, again, true, x2);
-  ASSERT_TRUE(r1.ok && r2.ok);
-  EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
-  EXPECT_EQ(r1.iterations, r2.iterations);
-  ASSERT_EQ(x1.size(), x2.size());
-  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+  expect_same_solves(second, kept, again);
 }
 
 // AmgHierarchy::remap (what the stepper does after a remeshing): a hierarchy built on a 60 x 60
@@ -298,14 +304,7 @@ TEST(LinearSolver, AHierarchyRemappedOntoItsOwnUnknownsGivesTheSameBytes) {
   std::vector<std::int64_t> identity(static_cast<std::size_t>(equilibrated.rows()));
   for (std::size_t i = 0; i < identity.size(); ++i) identity[i] = static_cast<std::int64_t>(i);
   remapped.remap(equilibrated, identity);
-  Eigen::VectorXd x1, x2;
-  const mlpgr::SolveReport r1 = solve_kept(second, kept, true, x1);
-  const mlpgr::SolveReport r2 = solve_kept(second, remapped, true, x2);
-  ASSERT_TRUE(r1.ok && r2.ok);
-  EXPECT_FALSE(r1.hierarchy_built || r2.hierarchy_built);
-  EXPECT_EQ(r1.iterations, r2.iterations);
-  ASSERT_EQ(x1.size(), x2.size());
-  EXPECT_EQ(std::memcmp(x1.data(), x2.data(), sizeof(double) * static_cast<std::size_t>(x1.size())), 0);
+  expect_same_solves(second, kept, remapped);
 }
 
 }  // namespace
