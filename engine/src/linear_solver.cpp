@@ -617,12 +617,16 @@ class AmgPreconditioner {
     return product(a, tentative, &scale, &tentative, true);  // (I - omega D^-1 A) tentative
   }
 
-  /// The row blocks of a Gauss-Seidel sweep on n rows. At least two on a level swept in parallel:
-  /// with one, the first coarse level of the vortex box at N = 1e4 (1710 rows, a third of the
-  /// finest level's entries) was swept by one thread while the other waited.
-  static Eigen::Index sweep_blocks(Eigen::Index n) {
-    return n > kParallelRows ? std::max<Eigen::Index>(2, std::min<Eigen::Index>(64, n / 1024)) : 1;
-  }
+  /// The row blocks of a Gauss-Seidel sweep on n rows: two on a level swept in parallel, one
+  /// otherwise. With one, the first coarse level of the vortex box at N = 1e4 (1710 rows, a third
+  /// of the finest level's entries) was swept by one thread while the other waited. With more, more
+  /// rows reach outside their block (46 % of the bubble's finest rows at dx = 1/80 with the 12
+  /// blocks of n / 1024, about 4 % with two), and such a row costs a select per entry and smooths
+  /// less: bubble at 1/80 to t = 0.3, 2 threads, three alternating pairs (2026-12-25): 8.27
+  /// instead of 8.50 GMRES iterations per step, a V-cycle 16 % shorter, the solve 10 % shorter;
+  /// vortex box (bench_solve) 22 iterations at 1e4 both ways, 25 instead of 26 at 1e5. Two blocks
+  /// keep the bytes the same on 1 and 2 threads; a third thread would find no block of its own here.
+  static Eigen::Index sweep_blocks(Eigen::Index n) { return n > kParallelRows ? 2 : 1; }
 
   /// Hybrid Gauss-Seidel: sweep_blocks(n) fixed row blocks swept in parallel, in order inside a
   /// block. The sweep reads the iterate of the other blocks from l.old, a copy taken before it.
