@@ -111,7 +111,10 @@ void remesh(State& state, const CaseSpec& spec) {
   cells.build(donor_position);
 
   State next = state;
-  next.nodal_pressure_previous.clear();  // new particles: no pressure history to extrapolate
+  // The last step's increment p^n - p^{n-1} of the nodal pressures, interpolated like p^n, keeps
+  // the extrapolated warm start of the next solve (State::pressure_interpolated).
+  const bool keep_previous = !state.nodal_pressure_previous.empty();
+  next.pressure_interpolated = keep_previous;
   const bool keep_pa = !state.pressure_acceleration.empty();
   const std::int64_t m = static_cast<std::int64_t>(fluid.size());
   bool failed = false;
@@ -121,7 +124,7 @@ void remesh(State& state, const CaseSpec& spec) {
     const auto done = [&](std::int64_t k, const std::vector<std::int32_t>& found,
                           const std::vector<double>& phi) {
       Vec2 u = Vec2::Zero(), a = Vec2::Zero(), pa = Vec2::Zero();
-      double p = 0.0, pn = 0.0;
+      double p = 0.0, pn = 0.0, d = 0.0;
       for (std::size_t q = 0; q < found.size(); ++q) {
         const std::int64_t j = donor[found[q]];
         u += phi[q] * old.velocity[j];
@@ -129,6 +132,7 @@ void remesh(State& state, const CaseSpec& spec) {
         if (keep_pa) pa += phi[q] * state.pressure_acceleration[j];
         p += phi[q] * old.pressure[j];
         pn += phi[q] * state.nodal_pressure[j];
+        if (keep_previous) d += phi[q] * (state.nodal_pressure[j] - state.nodal_pressure_previous[j]);
       }
       const std::int64_t slot = fluid[k];
       next.particles.position[slot] = lattice[k];
@@ -137,6 +141,7 @@ void remesh(State& state, const CaseSpec& spec) {
       next.acceleration[slot] = a;
       if (keep_pa) next.pressure_acceleration[slot] = pa;
       next.nodal_pressure[slot] = pn;
+      if (keep_previous) next.nodal_pressure_previous[slot] = pn - d;
     };
     bool ok = true;
 #pragma omp for schedule(static)
@@ -829,6 +834,13 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
   const bool keep_pa = !state.pressure_acceleration.empty();
   std::vector<Vec2> pacc(keep_pa ? nf : 0);
   std::vector<double> p(nf), pn(nf), po(nf, 0.0), pno(nf, 0.0);
+  // The last step's increment of the nodal pressures, d = p^n - p^{n-1}, interpolated like p^n, so
+  // that the first solve after the remeshing still starts from the extrapolation p^n + d. Only the
+  // own phase has a previous value; an other-phase donor lends its own increment (the jump between
+  // its two pressures changes little in a step).
+  const bool keep_previous = !state.nodal_pressure_previous.empty();
+  std::vector<double> dn(keep_previous ? nf : 0);
+  const auto increment = [&](std::int64_t j) { return state.nodal_pressure[j] - state.nodal_pressure_previous[j]; };
   bool failed = false;
   // The points of each phase in lanes (DonorFits): tag 2 k is new particle k in its own phase a,
   // tag 2 k + 1 an interface-layer particle k in the other phase b, whose pressures it carries too.
@@ -853,7 +865,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         return;
       }
       Vec2 uk = Vec2::Zero(), ak = Vec2::Zero(), pak = Vec2::Zero();
-      double pk = 0.0, pnk = 0.0;
+      double pk = 0.0, pnk = 0.0, dk = 0.0;
       for (std::size_t q = 0; q < found.size(); ++q) {
         const std::int64_t j = donor[a][found[q]];
         uk += phi[q] * old.velocity[j];
@@ -861,12 +873,14 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
         if (keep_pa) pak += phi[q] * state.pressure_acceleration[j];
         pk += phi[q] * (own(j, a) ? old.pressure[j] : old.pressure_other[j]);
         pnk += phi[q] * (own(j, a) ? state.nodal_pressure[j] : state.nodal_pressure_other[j]);
+        if (keep_previous) dk += phi[q] * increment(j);
       }
       u[k] = uk;
       acc[k] = ak;
       if (keep_pa) pacc[k] = pak;
       p[k] = pk;
       pn[k] = pnk;
+      if (keep_previous) dn[k] = dk;
     };
     bool ok = true;
 #pragma omp for schedule(static)
@@ -903,6 +917,7 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     if (keep_pa) next.pressure_acceleration.push_back(pacc[k]);
     next.nodal_pressure.push_back(pn[k]);
     next.nodal_pressure_other.push_back(pno[k]);
+    if (keep_previous) next.nodal_pressure_previous.push_back(pn[k] - dn[k]);
   }
   for (std::int64_t j = 0; j < n; ++j) {
     if (old.kind[j] == Kind::fluid) {
@@ -921,7 +936,9 @@ InterfaceRemeshReport remesh_interface(State& state, const CaseSpec& spec, const
     if (keep_pa) next.pressure_acceleration.push_back(state.pressure_acceleration[j]);
     next.nodal_pressure.push_back(state.nodal_pressure[j]);
     next.nodal_pressure_other.push_back(state.nodal_pressure_other[j]);
+    if (keep_previous) next.nodal_pressure_previous.push_back(state.nodal_pressure_previous[j]);
   }
+  next.pressure_interpolated = keep_previous;
   next.check_consistent();
   rep.fluid_after = nf;
   rep.done = true;

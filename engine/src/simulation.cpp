@@ -908,9 +908,11 @@ const StepReport& Simulation::step(double max_dt) {
   //    (p = 0 at the reference wall particle), and the mean row of the bordered system would
   //    otherwise start with the whole hydrostatic level as its residual (10^4 times ||b|| on the
   //    bubble, so the solve began further from the solution than from zero).
-  //    With method.pressure_extrapolation the own-phase slots start from 2 p^n - p^{n-1} where the
-  //    step before left p^{n-1} (State::nodal_pressure_previous): the bubble at dx = 1/80 to
-  //    t = 0.5 took 11.9 instead of 14.3 GMRES iterations per step (docs/method.md §3).
+  //    With method.pressure_extrapolation the slots start from p + (p^n - p^{n-1}) where the step
+  //    before left p^{n-1} (State::nodal_pressure_previous): the bubble at dx = 1/80 to t = 0.5
+  //    took 11.9 instead of 14.3 GMRES iterations per step (docs/method.md §3). An other-phase
+  //    slot has no previous value of its own and takes its particle's own-phase increment (the
+  //    jump between the two changes little in a step): 8.93 -> 8.48 iterations per step to t = 0.6.
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
   double guess_mean = 0.0;
@@ -920,7 +922,7 @@ const StepReport& Simulation::step(double max_dt) {
     const bool own = phase_of[r] == P.phase[i];
     const bool had_other = state_.particles.is_interface(i) && state_.particles.phase[i] == P.phase[i];
     x[r] = own || !had_other ? state_.nodal_pressure[i] : state_.nodal_pressure_other[i];
-    if (own && extrapolate) x[r] += state_.nodal_pressure[i] - state_.nodal_pressure_previous[i];
+    if (extrapolate) x[r] += state_.nodal_pressure[i] - state_.nodal_pressure_previous[i];
     guess_mean += x[r];
   }
   guess_mean /= static_cast<double>(std::max<std::int64_t>(np, 1));
@@ -1172,12 +1174,23 @@ const StepReport& Simulation::step(double max_dt) {
     (phase_of[r] == P.phase[i] ? nodal : nodal_other)[i] = x[r];
   }
   // The pressures this step started from become the previous ones, when they came from a solve
-  // (not the initial state's); a remeshing below clears them again.
+  // (not the initial state's). When they came from a remeshing's interpolation instead
+  // (State::pressure_interpolated), the increment it carried serves once more: previous =
+  // p^{n+1} - (p^n - p^{n-1}), because p^{n+1} - p^n would hold the interpolation's error. The
+  // three steps after a remeshing, bubble at dx = 1/80 to t = 0.6 on 2 threads: 9.43 / 10.02 /
+  // 8.25 GMRES iterations with p^{n+1} - p^n, 9.27 / 8.84 / 8.05 with this (7.1 to 7.4 in the
+  // other steps).
   if (spec_.method.pressure_extrapolation && state_.step > 0) {
-    state_.nodal_pressure_previous = std::move(state_.nodal_pressure);
+    if (state_.pressure_interpolated && state_.nodal_pressure_previous.size() == nodal.size()) {
+      for (std::size_t i = 0; i < nodal.size(); ++i)
+        state_.nodal_pressure_previous[i] = nodal[i] - (state_.nodal_pressure[i] - state_.nodal_pressure_previous[i]);
+    } else {
+      state_.nodal_pressure_previous = std::move(state_.nodal_pressure);
+    }
   } else {
     state_.nodal_pressure_previous.clear();
   }
+  state_.pressure_interpolated = false;
   state_.nodal_pressure = std::move(nodal);
   state_.nodal_pressure_other = std::move(nodal_other);
   if (same_source) {

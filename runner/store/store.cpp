@@ -683,6 +683,7 @@ void write_checkpoint(const fs::path& path, const State& state, const Checkpoint
   if (!state.nodal_pressure_previous.empty()) {
     w.dataset("nodal_pressure_previous", state.nodal_pressure_previous.data(), n, 1);
   }
+  if (state.pressure_interpolated) w.number_attribute("pressure_interpolated", std::int64_t{1});
   if (!state.pressure_acceleration.empty()) {
     w.dataset("pressure_acceleration", as_doubles(state.pressure_acceleration), n, 2);
   }
@@ -850,6 +851,7 @@ Checkpoint read_checkpoint(const fs::path& path) {
   st.nodal_pressure = r.read<double>("nodal_pressure", 1);
   st.nodal_pressure_other = r.read<double>("nodal_pressure_other", 1);
   if (r.has_dataset("nodal_pressure_previous")) st.nodal_pressure_previous = r.read<double>("nodal_pressure_previous", 1);
+  st.pressure_interpolated = r.has_attribute("pressure_interpolated") && r.integer_attribute("pressure_interpolated") != 0;
   if (r.has_dataset("pressure_acceleration")) st.pressure_acceleration = r.read_vec2("pressure_acceleration");
   if (r.has_dataset("preconditioner_row_start")) read_preconditioner(r, st);
   return c;

@@ -123,6 +123,7 @@ State random_state(std::size_t n, std::uint64_t seed) {
       s.nodal_pressure_previous[i] = random_double(rng);
       s.pressure_acceleration[i] = random_vec2(rng);
     }
+    s.pressure_interpolated = (rng() & 1) != 0;
   }
   return s;
 }
@@ -158,6 +159,7 @@ bool same_checkpoint(const Checkpoint& a, const Checkpoint& b) {
          same_bytes(a.state.nodal_pressure, b.state.nodal_pressure) &&
          same_bytes(a.state.nodal_pressure_other, b.state.nodal_pressure_other) &&
          same_bytes(a.state.nodal_pressure_previous, b.state.nodal_pressure_previous) &&
+         a.state.pressure_interpolated == b.state.pressure_interpolated &&
          same_bytes(a.state.pressure_acceleration, b.state.pressure_acceleration);
 }
 
@@ -341,6 +343,7 @@ TEST_P(RoundTrip, CheckpointGivesBackTheSameBytes) {
   EXPECT_SAME_BYTES(c.state.nodal_pressure, s.nodal_pressure);
   EXPECT_SAME_BYTES(c.state.nodal_pressure_other, s.nodal_pressure_other);
   EXPECT_SAME_BYTES(c.state.nodal_pressure_previous, s.nodal_pressure_previous);
+  EXPECT_EQ(c.state.pressure_interpolated, s.pressure_interpolated);
   EXPECT_SAME_BYTES(c.state.pressure_acceleration, s.pressure_acceleration);
   EXPECT_NO_THROW(c.state.check_consistent());
 }

@@ -189,6 +189,51 @@ TEST(RemeshInterface, ConformingRingsOnTheInterfaceWithExactQuadraticFields) {
   EXPECT_LT(worst_p, 1e-9);
 }
 
+// The pressure history of the extrapolated warm start (State::nodal_pressure_previous) goes through
+// the remeshing as its increment d = nodal_pressure - nodal_pressure_previous, interpolated like the
+// pressures: with one quadratic d for both phases (an other-phase donor lends its own increment),
+// the new particles get it to rounding, the walls keep theirs, and the state says that its
+// pressures are interpolated. Without a history there is none afterwards either.
+TEST(RemeshInterface, CarriesThePressureIncrementOfTheWarmStart) {
+  const double dx = 1.0 / 40.0;
+  const CaseSpec spec = bubble_case(dx);
+  const auto increment = [](const Vec2& x) { return 0.2 - 0.3 * x.x() + 0.5 * x.y() * x.y() + 0.1 * x.x() * x.y(); };
+  mlpgr::State plain = disordered_state(spec);
+  mlpgr::State state = plain;
+  const std::size_t n = state.particles.size();
+  state.nodal_pressure_previous.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    state.nodal_pressure_previous[i] = state.nodal_pressure[i] - increment(state.particles.position[i]);
+  const mlpgr::State before = state;
+  ASSERT_TRUE(remesh_as_simulated(state, spec).done);
+  ASSERT_TRUE(remesh_as_simulated(plain, spec).done);
+  EXPECT_TRUE(state.pressure_interpolated);
+  EXPECT_FALSE(plain.pressure_interpolated);
+  EXPECT_TRUE(plain.nodal_pressure_previous.empty());
+  const mlpgr::ParticleSet& p = state.particles;
+  ASSERT_EQ(state.nodal_pressure_previous.size(), p.size());
+  std::vector<std::size_t> old_walls;  // in their order, which the remeshing keeps
+  for (std::size_t i = 0; i < before.particles.size(); ++i)
+    if (before.particles.kind[i] != Kind::fluid) old_walls.push_back(i);
+  double worst = 0.0;
+  std::size_t fluid = 0, walls = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const double d = state.nodal_pressure[i] - state.nodal_pressure_previous[i];
+    if (p.kind[i] == Kind::fluid) {
+      worst = std::max(worst, std::abs(d - increment(p.position[i])));
+      ++fluid;
+    } else {
+      ASSERT_LT(walls, old_walls.size());
+      EXPECT_EQ(state.nodal_pressure_previous[i], before.nodal_pressure_previous[old_walls[walls]]);
+      ++walls;
+    }
+  }
+  std::printf("carried increment: %zu fluid particles, worst error %.2e; %zu walls and dummies kept\n", fluid, worst,
+              walls);
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_GT(walls, 0u);
+}
+
 // A flat layer between the side walls of a closed box, on the lattice: an open interface, from wall
 // to wall. The remeshed layout of a straight interface on lattice rows is that lattice again (rows
 // at the interface row's height + k dx, points at k dx from the left wall), so the remeshing must

@@ -546,6 +546,66 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
   EXPECT_TRUE(same_bytes(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
 }
 
+// The same through remeshings (every 4 steps here): a remeshing carries the last increment
+// p^n - p^{n-1} onto the new particles (State::pressure_interpolated), so the first solve after it
+// still starts from the extrapolation, and the one after that from the carried increment again
+// (p^{n+1} - p^n would hold the interpolation's error): there the start has less than 0.7 of the
+// plain start's residual (measured 0.44 to 0.6). The first solve after a remeshing starts from a
+// larger residual than the plain one in this box (0.62 against 0.56) in about as many iterations;
+// on the bubble at dx = 1/80 it takes fewer (9.27 against 10.82 per such step, to t = 0.6). Over
+// the run no more iterations than from p^n, the flow the same to the solver's tolerance, and a run
+// resumed from the state right after a remeshing (as a checkpoint holds it, with the flag)
+// continues bit for bit.
+TEST(PressureExtrapolation, GoesThroughRemeshingsAndResumesBitForBit) {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
+  c.time.end = 1e9;
+  c.time.fixed_dt = 0.0104;
+  c.method.preconditioner_reuse = 1;
+  c.method.remesh_interval = 4;
+  const mlpgr::State start = decaying_vortex(c);
+  CaseSpec plain = c;
+  plain.method.pressure_extrapolation = false;
+  Simulation on(c, start), off(plain, start);
+  mlpgr::State after_remesh;
+  int it_on = 0, it_off = 0;
+  for (int s = 1; s <= 16; ++s) {
+    const mlpgr::SolveReport a = on.step().solve, b = off.step().solve;
+    const bool first = s > 4 && s % 4 == 1, second = s > 4 && s % 4 == 2;
+    std::printf("  step %d: %d iterations extrapolated (initial residual %.2e), %d from p^n (%.2e)%s\n", s,
+                a.iterations, a.initial_residual, b.iterations, b.initial_residual,
+                first ? ", first after a remeshing" : second ? ", second after a remeshing" : "");
+    if (second) {
+      EXPECT_LT(a.initial_residual, 0.7 * b.initial_residual) << "step " << s;
+    }
+    if (s > 4) {
+      it_on += a.iterations;
+      it_off += b.iterations;
+    }
+    if (s % 4 == 0) {
+      EXPECT_TRUE(on.state().pressure_interpolated) << "step " << s;
+      EXPECT_EQ(on.state().nodal_pressure_previous.size(), on.state().particles.size());
+    } else {
+      EXPECT_FALSE(on.state().pressure_interpolated) << "step " << s;
+    }
+    if (s == 8) after_remesh = on.state();
+  }
+  std::printf("vortex box through remeshings, steps 5 to 16: %d iterations extrapolated, %d from p^n\n", it_on, it_off);
+  EXPECT_LE(it_on, it_off);
+  const auto [dp, pmax, du, umax] = flow_gap(on.state(), off.state());
+  std::printf("through remeshings, extrapolated against plain warm start: max |dp| / max |p| = %.2e, "
+              "max |du| / max |u| = %.2e\n",
+              dp / pmax, du / umax);
+  EXPECT_LT(dp, 1e-5 * pmax);
+  EXPECT_LT(du, 1e-6 * umax);
+
+  Simulation resumed(c, after_remesh);
+  for (int s = 9; s <= 16; ++s) resumed.step();
+  EXPECT_TRUE(same_bytes(on.state().particles.position, resumed.state().particles.position));
+  EXPECT_TRUE(same_bytes(on.state().particles.velocity, resumed.state().particles.velocity));
+  EXPECT_TRUE(same_bytes(on.state().nodal_pressure, resumed.state().nodal_pressure));
+  EXPECT_TRUE(same_bytes(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
+}
+
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
 TEST(BlowUp, StopsWhenTheAdvectiveStepCollapses) {
   CaseSpec c = closed_box(1.0, 1.0, 1.0 / 20);

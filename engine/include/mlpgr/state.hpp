@@ -62,8 +62,12 @@ struct State {
   std::vector<double> nodal_pressure_other;
   /// nodal_pressure of the step before the last (own phase, per particle), for the extrapolated
   /// warm start (method.pressure_extrapolation). Empty when there is none: in the first
-  /// two steps, after a remeshing (the particles are new), with the extrapolation off.
+  /// two steps, with the extrapolation off. A remeshing interpolates the increment
+  /// nodal_pressure - nodal_pressure_previous onto the new particles and keeps it.
   std::vector<double> nodal_pressure_previous;
+  /// nodal_pressure and nodal_pressure_previous come from a remeshing's interpolation, not from a
+  /// solve: the next solve keeps their increment for the step after it (Simulation::step).
+  bool pressure_interpolated = false;
   PreconditionerSource preconditioner;
 
   /// Throws InputError when the per-particle vectors do not match the particle count.
