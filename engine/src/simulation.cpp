@@ -908,11 +908,12 @@ const StepReport& Simulation::step(double max_dt) {
   //    (p = 0 at the reference wall particle), and the mean row of the bordered system would
   //    otherwise start with the whole hydrostatic level as its residual (10^4 times ||b|| on the
   //    bubble, so the solve began further from the solution than from zero).
-  //    With method.pressure_extrapolation the slots start from p + (p^n - p^{n-1}) where the step
-  //    before left p^{n-1} (State::nodal_pressure_previous): the bubble at dx = 1/80 to t = 0.5
-  //    took 11.9 instead of 14.3 GMRES iterations per step (docs/method.md §3). An other-phase
-  //    slot has no previous value of its own and takes its particle's own-phase increment (the
-  //    jump between the two changes little in a step): 8.93 -> 8.48 iterations per step to t = 0.6.
+  //    With method.pressure_extrapolation each slot adds its particle's increment p^n - p^{n-1}
+  //    where the step before left p^{n-1} (State::nodal_pressure_previous), so an own-phase slot
+  //    starts from 2 p^n - p^{n-1}: the bubble at dx = 1/80 to t = 0.5 took 11.9 instead of 14.3
+  //    GMRES iterations per step (docs/method.md §3). An other-phase slot has no previous value of
+  //    its own and takes the own-phase increment (the jump between the two pressures changes
+  //    little in a step): 8.93 -> 8.48 iterations per step to t = 0.6.
   t0 = wall_clock();
   Eigen::VectorXd x(nu);
   double guess_mean = 0.0;
@@ -1178,7 +1179,7 @@ const StepReport& Simulation::step(double max_dt) {
   // (State::pressure_interpolated), the increment it carried serves once more: previous =
   // p^{n+1} - (p^n - p^{n-1}), because p^{n+1} - p^n would hold the interpolation's error. The
   // three steps after a remeshing, bubble at dx = 1/80 to t = 0.6 on 2 threads: 9.43 / 10.02 /
-  // 8.25 GMRES iterations with p^{n+1} - p^n, 9.27 / 8.84 / 8.05 with this (7.1 to 7.4 in the
+  // 8.25 GMRES iterations with p^{n+1} - p^n, 9.27 / 8.84 / 8.05 with this (7.0 to 7.4 in the
   // other steps).
   if (spec_.method.pressure_extrapolation && state_.step > 0) {
     if (state_.pressure_interpolated && state_.nodal_pressure_previous.size() == nodal.size()) {
