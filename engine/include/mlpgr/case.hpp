@@ -127,8 +127,8 @@ struct MethodOptions {
   /// preconditioner_reuse steps of its build. Off by default (docs/method.md §3 says why).
   bool preconditioner_remap = false;
   /// Warm-start the iterative solve from the pressures extrapolated in time, 2 p^n - p^{n-1} per
-  /// particle, where the step before gave them (not after a remeshing); false: from p^n
-  /// (docs/method.md §3).
+  /// particle, where the step before gave them (a remeshing carries the increment onto its new
+  /// particles); false: from p^n (docs/method.md §3).
   bool pressure_extrapolation = true;
   bool solver_fallback = true;  ///< when the iterative solve fails, solve that step with UMFPACK (and log it)
   double interface_radius = 1.5;      ///< interface identification radius / dx (method-notes §6)
