@@ -299,11 +299,17 @@ void expect_resume_equals_straight(const TempDir& tmp, const std::string& base, 
   }
 }
 
-// The history columns the bubble's resume tests compare (all but the wall-clock ones).
-const std::vector<std::string> kBubbleResumeColumns = {
-    "step",           "time",     "dt",          "max_speed",
-    "kinetic_energy", "area_gas", "area_liquid", "solver_iterations",
-    "solver_residual"};
+// The bubble manifest to t = 0.2 with `sets` (--set options), interrupted after 7 steps and resumed,
+// against its uninterrupted run: every history column but the wall-clock ones.
+void expect_bubble_resume_equals_straight(const char* name, const std::string& sets) {
+  TempDir tmp(name);
+  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
+                           " --quiet --threads 2 " + sets +
+                           " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
+  expect_resume_equals_straight(tmp, base, 7,
+                                {"step", "time", "dt", "max_speed", "kinetic_energy", "area_gas",
+                                 "area_liquid", "solver_iterations", "solver_residual"});
+}
 
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
   TempDir tmp("rt-resume");
@@ -319,11 +325,7 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRun) {
 // there: the fluid particles change in number and identity), interrupted after 7 steps; the travel
 // since the last remeshing goes through the checkpoint.
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
-  TempDir tmp("bubble-resume");
-  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
-                           " --quiet --threads 2 --set method.remesh_travel=0.3"
-                           " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
+  expect_bubble_resume_equals_straight("bubble-resume", "--set method.remesh_travel=0.3");
 }
 
 // The same with the multigrid hierarchy remapped after a remeshing (method.preconditioner_remap),
@@ -331,23 +333,16 @@ TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithRemeshing) {
 // after step 7 holds the build's positions and the remap (its matrix and origins), and the resumed
 // run must remap the same hierarchy (docs/method.md §3).
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheHierarchyRemapped) {
-  TempDir tmp("bubble-resume-remap");
-  const std::string base = q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
-                           " --quiet --threads 2 --set method.preconditioner_remap=true"
-                           " --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
+  expect_bubble_resume_equals_straight("bubble-resume-remap", "--set method.preconditioner_remap=true");
 }
 
 // The same with the implicit viscous term (method.viscous_term, docs/method.md §1) at twice the
 // capillary step: its q (State::pressure_acceleration) goes through the checkpoint and through the
 // remeshings.
 TEST(TwoPhaseResume, ResumedRunEqualsUninterruptedRunWithTheImplicitViscousTerm) {
-  TempDir tmp("bubble-resume-implicit");
-  const std::string base =
-      q(bin("mlpgr-runner")) + " run " + q(case_file("bubble-hysing-tc1")) +
-      " --quiet --threads 2 --set method.remesh_travel=0.3 --set method.viscous_term=implicit"
-      " --set time.capillary_factor=2 --set output.snapshot_interval=0.1 --set time.end=0.2 --out ";
-  expect_resume_equals_straight(tmp, base, 7, kBubbleResumeColumns);
+  expect_bubble_resume_equals_straight(
+      "bubble-resume-implicit",
+      "--set method.remesh_travel=0.3 --set method.viscous_term=implicit --set time.capillary_factor=2");
 }
 
 // Square droplet (validation.md, seed §4.1) at 40 per edge (the manifest: 80) to t = 300: it relaxes

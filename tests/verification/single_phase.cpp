@@ -411,7 +411,7 @@ TEST(LinearSolve, WarmStartFromTheLastPressureStartsNearTheSolution) {
 namespace {
 
 /// The initial state of c with the decaying vortex u = 0.1 (sin pi x cos pi y, -cos pi x sin pi y)
-/// on its fluid particles (the closed box of the two tests below).
+/// on its fluid particles (the closed box of the tests below).
 mlpgr::State decaying_vortex(const CaseSpec& c) {
   mlpgr::State start = Simulation::initial_state(c);
   for (std::size_t i = 0; i < start.particles.size(); ++i) {
@@ -440,6 +440,35 @@ FlowGap flow_gap(const mlpgr::State& a, const mlpgr::State& ref) {
     g.umax = std::max(g.umax, ref.particles.velocity[i].norm());
   }
   return g;
+}
+
+/// The closed box of the warm-start tests: the decaying vortex at a tenth of its CFL step (the
+/// particles move 0.025 dx per step), a hierarchy built in every step.
+CaseSpec warm_start_box() {
+  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
+  c.time.end = 1e9;
+  c.time.fixed_dt = 0.0104;
+  c.method.preconditioner_reuse = 1;
+  return c;
+}
+
+/// The flow of a is that of ref to the solver's tolerance: pressures within 1e-5, velocities within
+/// 1e-6 of ref's largest values (printed after `label`).
+void expect_same_flow_to_tolerance(const mlpgr::State& a, const mlpgr::State& ref, const char* label,
+                                   double tolerance) {
+  const auto [dp, pmax, du, umax] = flow_gap(a, ref);
+  std::printf("%s: max |dp| / max |p| = %.2e, max |du| / max |u| = %.2e (solver tolerance %.0e)\n", label,
+              dp / pmax, du / umax, tolerance);
+  EXPECT_LT(dp, 1e-5 * pmax);
+  EXPECT_LT(du, 1e-6 * umax);
+}
+
+/// A run resumed from a saved state ended where the uninterrupted one did, bit for bit.
+void expect_same_continuation(const mlpgr::State& straight, const mlpgr::State& resumed) {
+  EXPECT_TRUE(same_bytes(straight.particles.position, resumed.particles.position));
+  EXPECT_TRUE(same_bytes(straight.particles.velocity, resumed.particles.velocity));
+  EXPECT_TRUE(same_bytes(straight.nodal_pressure, resumed.nodal_pressure));
+  EXPECT_TRUE(same_bytes(straight.nodal_pressure_previous, resumed.nodal_pressure_previous));
 }
 
 }  // namespace
@@ -483,12 +512,9 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
   Simulation r(every, start);
   for (int s = 1; s <= 9; ++s) EXPECT_TRUE(r.step().solve.hierarchy_built);
   EXPECT_TRUE(r.state().preconditioner.empty());
-  const auto [dp, pmax, du, umax] = flow_gap(a.state(), r.state());
-  std::printf("vortex box, 9 steps: reusing against rebuilding the hierarchy: max |dp| / max |p| = %.2e, "
-              "max |du| / max |u| = %.2e (solver tolerance %.0e)\n",
-              dp / pmax, du / umax, c.method.solver_tolerance);
-  EXPECT_LT(dp, 1e-5 * pmax);
-  EXPECT_LT(du, 1e-6 * umax);
+  expect_same_flow_to_tolerance(a.state(), r.state(),
+                                "vortex box, 9 steps: reusing against rebuilding the hierarchy",
+                                c.method.solver_tolerance);
 }
 
 // method.pressure_extrapolation (docs/method.md §3): the solve starts from 2 p^n - p^{n-1}, which
@@ -502,10 +528,7 @@ TEST(PreconditionerReuse, ResumedMidWindowContinuesBitForBitAndMatchesRebuilding
 // residual of x = 0 and 2 p^n - p^{n-1} at 0.3 to 0.8 of it, in as many iterations: a warm start
 // pays where the step is small against the flow's time scale, as the capillary limit makes it.)
 TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
-  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
-  c.time.end = 1e9;
-  c.time.fixed_dt = 0.0104;
-  c.method.preconditioner_reuse = 1;
+  CaseSpec c = warm_start_box();
   const mlpgr::State start = decaying_vortex(c);
   CaseSpec plain = c;
   plain.method.pressure_extrapolation = false;
@@ -531,19 +554,12 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
   EXPECT_TRUE(off.state().nodal_pressure_previous.empty());
   ASSERT_EQ(mid.nodal_pressure_previous.size(), mid.particles.size());
 
-  const auto [dp, pmax, du, umax] = flow_gap(on.state(), off.state());
-  std::printf("extrapolated against plain warm start: max |dp| / max |p| = %.2e, max |du| / max |u| = %.2e "
-              "(solver tolerance %.0e)\n",
-              dp / pmax, du / umax, c.method.solver_tolerance);
-  EXPECT_LT(dp, 1e-5 * pmax);
-  EXPECT_LT(du, 1e-6 * umax);
+  expect_same_flow_to_tolerance(on.state(), off.state(), "extrapolated against plain warm start",
+                                c.method.solver_tolerance);
 
   Simulation resumed(c, mid);
   for (int s = 5; s <= 16; ++s) resumed.step();
-  EXPECT_TRUE(same_bytes(on.state().particles.position, resumed.state().particles.position));
-  EXPECT_TRUE(same_bytes(on.state().particles.velocity, resumed.state().particles.velocity));
-  EXPECT_TRUE(same_bytes(on.state().nodal_pressure, resumed.state().nodal_pressure));
-  EXPECT_TRUE(same_bytes(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
+  expect_same_continuation(on.state(), resumed.state());
 }
 
 // The same through remeshings (every 4 steps here): a remeshing carries the last increment
@@ -557,10 +573,7 @@ TEST(PressureExtrapolation, FewerIterationsSameFlowAndResumesBitForBit) {
 // resumed from the state right after a remeshing (as a checkpoint holds it, with the flag)
 // continues bit for bit.
 TEST(PressureExtrapolation, GoesThroughRemeshingsAndResumesBitForBit) {
-  CaseSpec c = closed_box(1.0, 1.0, 1.0 / 24);
-  c.time.end = 1e9;
-  c.time.fixed_dt = 0.0104;
-  c.method.preconditioner_reuse = 1;
+  CaseSpec c = warm_start_box();
   c.method.remesh_interval = 4;
   const mlpgr::State start = decaying_vortex(c);
   CaseSpec plain = c;
@@ -591,19 +604,13 @@ TEST(PressureExtrapolation, GoesThroughRemeshingsAndResumesBitForBit) {
   }
   std::printf("vortex box through remeshings, steps 5 to 16: %d iterations extrapolated, %d from p^n\n", it_on, it_off);
   EXPECT_LE(it_on, it_off);
-  const auto [dp, pmax, du, umax] = flow_gap(on.state(), off.state());
-  std::printf("through remeshings, extrapolated against plain warm start: max |dp| / max |p| = %.2e, "
-              "max |du| / max |u| = %.2e\n",
-              dp / pmax, du / umax);
-  EXPECT_LT(dp, 1e-5 * pmax);
-  EXPECT_LT(du, 1e-6 * umax);
+  expect_same_flow_to_tolerance(on.state(), off.state(),
+                                "through remeshings, extrapolated against plain warm start",
+                                c.method.solver_tolerance);
 
   Simulation resumed(c, after_remesh);
   for (int s = 9; s <= 16; ++s) resumed.step();
-  EXPECT_TRUE(same_bytes(on.state().particles.position, resumed.state().particles.position));
-  EXPECT_TRUE(same_bytes(on.state().particles.velocity, resumed.state().particles.velocity));
-  EXPECT_TRUE(same_bytes(on.state().nodal_pressure, resumed.state().nodal_pressure));
-  EXPECT_TRUE(same_bytes(on.state().nodal_pressure_previous, resumed.state().nodal_pressure_previous));
+  expect_same_continuation(on.state(), resumed.state());
 }
 
 // A blown-up flow stops with a NumericalError naming the speed instead of crawling on with dt -> 0.
